@@ -1,0 +1,1 @@
+//! Dynamic Speed Harmonization (placeholder, being written).

@@ -1,0 +1,389 @@
+//! `v2x decode` and `v2x encode`: frames to JSON lines and back.
+//!
+//! Decode reads one frame per input line (hex or base64), or one raw binary
+//! frame, optionally wrapped in WSMP and/or IEEE 1609.2, and prints one JSON
+//! object per frame: the domain view in SI units (`--format json`) or X.697
+//! JER (`--format jer`). A line that fails prints
+//! `{"error": "...", "kind": "...", "line": N}`; the other lines are still
+//! decoded and the command exits 1 at the end. Encode is the inverse.
+
+use std::io::{self, BufRead, BufWriter, Write};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::Context;
+use base64::Engine as _;
+use clap::{Args, ValueEnum};
+use serde_json::{json, Value};
+use v2x_codec::ieee1609dot2::{self, Dot2Content};
+use v2x_codec::wsmp::WsmRepr;
+use v2x_codec::{decode_frame, encode_frame, jer, Message, WireMessage};
+
+/// JSON flavour of decode output and encode input.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Format {
+    /// Domain view in SI units with a "type" field.
+    Json,
+    /// {"messageId": N, "value": <X.697 JER of the inner message>}.
+    Jer,
+}
+
+/// How decode input is given.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum InputKind {
+    /// Per line, hex or base64; WSMP / 1609.2 wrappers are detected and removed.
+    Auto,
+    /// Per line, hex of a bare MessageFrame.
+    Hex,
+    /// Per line, base64 of a bare MessageFrame.
+    Base64,
+    /// The whole input is one binary MessageFrame.
+    Bin,
+    /// Per line, hex or base64 of a WSM (WSMP + 1609.2) or of bare Ieee1609Dot2Data.
+    Wsm,
+}
+
+/// Arguments of `v2x decode`.
+#[derive(Debug, Args)]
+pub struct DecodeArgs {
+    /// Output format.
+    #[arg(long, value_enum, default_value_t = Format::Json)]
+    pub format: Format,
+    /// Input encoding.
+    #[arg(long, value_enum, default_value_t = InputKind::Auto)]
+    pub input: InputKind,
+    /// Input file; `-` or absent reads standard input.
+    pub file: Option<PathBuf>,
+}
+
+/// Wrapping of encode output.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Wrap {
+    /// Bare MessageFrame.
+    None,
+    /// Unsecured Ieee1609Dot2Data (03 80 <len> <frame>).
+    Dot2,
+    /// WSMP v3 around unsecured Ieee1609Dot2Data.
+    Wsm,
+}
+
+/// Arguments of `v2x encode`.
+#[derive(Debug, Args)]
+pub struct EncodeArgs {
+    /// Input format.
+    #[arg(long, value_enum, default_value_t = Format::Json)]
+    pub format: Format,
+    /// Wrap each frame in 1609.2 or WSMP + 1609.2.
+    #[arg(long, value_enum, default_value_t = Wrap::None)]
+    pub wrap: Wrap,
+    /// PSID of the WSM when `--wrap wsm` (default 0x20; hex with 0x or decimal).
+    #[arg(long, default_value = "0x20", value_parser = parse_psid)]
+    pub psid: u32,
+    /// Input file; `-` or absent reads standard input.
+    pub file: Option<PathBuf>,
+}
+
+fn parse_psid(s: &str) -> Result<u32, String> {
+    let parsed = match s.strip_prefix("0x").or_else(|| s.strip_prefix("0X")) {
+        Some(hex) => u32::from_str_radix(hex, 16),
+        None => s.parse(),
+    };
+    parsed.map_err(|e| format!("PSID {s:?}: {e}"))
+}
+
+/// A line-level failure: what went wrong and a stable kind for counting.
+#[derive(Debug)]
+struct LineError {
+    kind: &'static str,
+    message: String,
+}
+
+impl LineError {
+    fn new(kind: &'static str, message: impl Into<String>) -> Self {
+        LineError {
+            kind,
+            message: message.into(),
+        }
+    }
+}
+
+impl From<v2x_codec::DecodeError> for LineError {
+    fn from(e: v2x_codec::DecodeError) -> Self {
+        LineError::new(e.kind(), e.to_string())
+    }
+}
+
+impl From<v2x_codec::FramingError> for LineError {
+    fn from(e: v2x_codec::FramingError) -> Self {
+        LineError::new(e.kind(), e.to_string())
+    }
+}
+
+impl From<v2x_codec::ConversionError> for LineError {
+    fn from(e: v2x_codec::ConversionError) -> Self {
+        LineError::new("conversion", e.to_string())
+    }
+}
+
+impl From<v2x_codec::EncodeError> for LineError {
+    fn from(e: v2x_codec::EncodeError) -> Self {
+        LineError::new("encode", e.to_string())
+    }
+}
+
+/// Counts of a decode or encode run.
+#[derive(Debug, Default, Clone, Copy, PartialEq, Eq)]
+pub struct Summary {
+    /// Lines that produced output.
+    pub ok: usize,
+    /// Lines that failed.
+    pub failed: usize,
+}
+
+fn open_input(file: &Option<PathBuf>) -> anyhow::Result<Box<dyn BufRead>> {
+    Ok(match file {
+        Some(path) if path.as_os_str() != "-" => Box::new(io::BufReader::new(
+            std::fs::File::open(path).with_context(|| format!("opening {}", path.display()))?,
+        )),
+        _ => Box::new(io::BufReader::new(io::stdin())),
+    })
+}
+
+/// Text of one line to bytes: hex (optionally `0x`-prefixed, spaces allowed)
+/// or base64.
+fn text_to_bytes(line: &str, kind: InputKind) -> Result<Vec<u8>, LineError> {
+    let compact: String = line.split_whitespace().collect();
+    let hex_text = compact
+        .strip_prefix("0x")
+        .or_else(|| compact.strip_prefix("0X"))
+        .unwrap_or(&compact);
+    let looks_hex = hex_text.len() % 2 == 0 && hex_text.bytes().all(|b| b.is_ascii_hexdigit());
+    match kind {
+        InputKind::Hex => hex::decode(hex_text).map_err(|e| LineError::new("input", format!("not hex: {e}"))),
+        InputKind::Base64 => base64::engine::general_purpose::STANDARD
+            .decode(&compact)
+            .map_err(|e| LineError::new("input", format!("not base64: {e}"))),
+        _ if looks_hex => hex::decode(hex_text).map_err(|e| LineError::new("input", format!("not hex: {e}"))),
+        _ => base64::engine::general_purpose::STANDARD
+            .decode(&compact)
+            .map_err(|_| LineError::new("input", "neither hex nor base64")),
+    }
+}
+
+/// Whether `bytes` start like a WSM (WSMP v3, TPID 0) or a bare
+/// Ieee1609Dot2Data rather than a MessageFrame. A J2735 MessageFrame's first
+/// octet is 0x00 for every messageId below 256.
+fn looks_wrapped(bytes: &[u8]) -> bool {
+    matches!(bytes.first(), Some(0x03 | 0x0B))
+}
+
+/// Context of a wrapped frame, reported beside the message.
+#[derive(Debug, Clone, Copy)]
+struct Wrapping {
+    psid: Option<u32>,
+    security: &'static str,
+}
+
+fn unwrap(bytes: &[u8]) -> Result<(&[u8], Wrapping), LineError> {
+    // WSMP's second octet is the TPID (0) or an element count; 1609.2's is
+    // the content tag (0x80..).
+    if bytes.get(1).is_some_and(|b| *b >= 0x80) {
+        let content = ieee1609dot2::parse(bytes)?;
+        return Ok((
+            content.payload(),
+            Wrapping {
+                psid: None,
+                security: content.security(),
+            },
+        ));
+    }
+    let unwrapped = ieee1609dot2::unwrap_wsm(bytes)?;
+    let security = match unwrapped.content {
+        Dot2Content::Unsecured(_) => "unsecured",
+        Dot2Content::SignedUnverified { .. } => "signed-unverified",
+    };
+    Ok((
+        unwrapped.content.payload(),
+        Wrapping {
+            psid: Some(unwrapped.wsmp.psid),
+            security,
+        },
+    ))
+}
+
+fn decode_bytes(bytes: &[u8], kind: InputKind, format: Format) -> Result<Value, LineError> {
+    let wrapped = kind == InputKind::Wsm || (kind == InputKind::Auto && looks_wrapped(bytes));
+    let (frame, wrapping) = if wrapped {
+        let (frame, w) = unwrap(bytes)?;
+        (frame, Some(w))
+    } else {
+        (bytes, None)
+    };
+    let wire = decode_frame(frame)?;
+    let mut out = match format {
+        Format::Jer => jer::to_jer(&wire)?,
+        Format::Json => serde_json::to_value(Message::from_wire(&wire)?)
+            .map_err(|e| LineError::new("encode", e.to_string()))?,
+    };
+    if let (Some(w), Some(obj)) = (wrapping, out.as_object_mut()) {
+        if let Some(psid) = w.psid {
+            obj.insert("psid".into(), json!(psid));
+        }
+        obj.insert("security".into(), json!(w.security));
+    }
+    Ok(out)
+}
+
+fn write_line(out: &mut impl Write, value: &Value) -> io::Result<()> {
+    serde_json::to_writer(&mut *out, value)?;
+    out.write_all(b"\n")
+}
+
+fn error_value(e: &LineError, line: usize) -> Value {
+    json!({"error": e.message, "kind": e.kind, "line": line})
+}
+
+fn record(
+    summary: &mut Summary,
+    out: &mut impl Write,
+    result: Result<Value, LineError>,
+    line: usize,
+) -> io::Result<()> {
+    let value = match result {
+        Ok(v) => {
+            summary.ok += 1;
+            v
+        }
+        Err(e) => {
+            summary.failed += 1;
+            error_value(&e, line)
+        }
+    };
+    write_line(out, &value)
+}
+
+/// Decodes `input` to JSON lines on `out` (the testable core of `v2x decode`).
+pub fn decode_stream(
+    mut input: impl BufRead,
+    out: &mut impl Write,
+    kind: InputKind,
+    format: Format,
+) -> anyhow::Result<Summary> {
+    let mut summary = Summary::default();
+    if kind == InputKind::Bin {
+        let mut bytes = Vec::new();
+        input.read_to_end(&mut bytes).context("reading input")?;
+        record(&mut summary, out, decode_bytes(&bytes, kind, format), 1)?;
+        return Ok(summary);
+    }
+    let mut buf = Vec::new();
+    let mut line_no = 0;
+    loop {
+        buf.clear();
+        if input.read_until(b'\n', &mut buf).context("reading input")? == 0 {
+            break;
+        }
+        line_no += 1;
+        let result = match std::str::from_utf8(&buf) {
+            Err(_) => Err(LineError::new("input", "line is not UTF-8 text")),
+            Ok(text) if text.trim().is_empty() => continue,
+            Ok(text) => text_to_bytes(text.trim(), kind).and_then(|b| decode_bytes(&b, kind, format)),
+        };
+        record(&mut summary, out, result, line_no)?;
+    }
+    Ok(summary)
+}
+
+/// `v2x decode`.
+pub fn decode_cmd(args: DecodeArgs) -> anyhow::Result<ExitCode> {
+    let input = open_input(&args.file)?;
+    let stdout = io::stdout();
+    let mut out = BufWriter::new(stdout.lock());
+    let summary = decode_stream(input, &mut out, args.input, args.format)?;
+    out.flush()?;
+    if summary.failed > 0 {
+        eprintln!("v2x decode: {} of {} frame(s) failed", summary.failed, summary.ok + summary.failed);
+        Ok(ExitCode::from(1))
+    } else {
+        Ok(ExitCode::SUCCESS)
+    }
+}
+
+fn encode_value(value: &Value, format: Format, wrap: Wrap, psid: u32) -> Result<String, LineError> {
+    let wire: WireMessage = match format {
+        Format::Jer => jer::from_jer(value)?,
+        Format::Json => {
+            let message: Message =
+                serde_json::from_value(value.clone()).map_err(|e| LineError::new("input", e.to_string()))?;
+            message.to_wire()?
+        }
+    };
+    let frame = encode_frame(&wire)?;
+    let bytes = match wrap {
+        Wrap::None => frame,
+        Wrap::Dot2 => {
+            let mut out = Vec::new();
+            ieee1609dot2::emit_unsecured(&frame, &mut out);
+            out
+        }
+        Wrap::Wsm => {
+            let mut out = Vec::new();
+            ieee1609dot2::wrap_wsm(&frame, &WsmRepr::new(psid, 0), &mut out)?;
+            out
+        }
+    };
+    Ok(hex::encode_upper(bytes))
+}
+
+/// Encodes JSON lines from `input` to hex lines on `out`; a failing line
+/// prints its error object instead.
+pub fn encode_stream(
+    mut input: impl BufRead,
+    out: &mut impl Write,
+    format: Format,
+    wrap: Wrap,
+    psid: u32,
+) -> anyhow::Result<Summary> {
+    let mut summary = Summary::default();
+    let mut buf = String::new();
+    let mut line_no = 0;
+    loop {
+        buf.clear();
+        if input.read_line(&mut buf).context("reading input")? == 0 {
+            break;
+        }
+        line_no += 1;
+        if buf.trim().is_empty() {
+            continue;
+        }
+        let result = serde_json::from_str::<Value>(buf.trim())
+            .map_err(|e| LineError::new("input", format!("not JSON: {e}")))
+            .and_then(|v| encode_value(&v, format, wrap, psid));
+        match result {
+            Ok(hex) => {
+                summary.ok += 1;
+                writeln!(out, "{hex}")?;
+            }
+            Err(e) => {
+                summary.failed += 1;
+                write_line(out, &error_value(&e, line_no))?;
+            }
+        }
+    }
+    Ok(summary)
+}
+
+/// `v2x encode`.
+pub fn encode_cmd(args: EncodeArgs) -> anyhow::Result<ExitCode> {
+    let input = open_input(&args.file)?;
+    let stdout = io::stdout();
+    let mut out = BufWriter::new(stdout.lock());
+    let summary = encode_stream(input, &mut out, args.format, args.wrap, args.psid)?;
+    out.flush()?;
+    if summary.failed > 0 {
+        eprintln!("v2x encode: {} of {} line(s) failed", summary.failed, summary.ok + summary.failed);
+        Ok(ExitCode::from(1))
+    } else {
+        Ok(ExitCode::SUCCESS)
+    }
+}

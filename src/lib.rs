@@ -1,0 +1,8 @@
+//! The `v2x` umbrella package: the command-line front end of the workspace.
+//!
+//! Each subcommand lives in its own module and is called from the thin
+//! `main.rs`; the workspace integration tests in `tests/` drive the built
+//! binary and these modules.
+
+pub mod cli_codec;
+pub mod run;

@@ -1,0 +1,47 @@
+//! `v2x`: command-line front end of the V2X queue-warning stack.
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+#[derive(Debug, Parser)]
+#[command(name = "v2x", version, about = "V2X queue warning and Dynamic Speed Harmonization emulation stack")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Decode UPER MessageFrames (hex, base64, binary, or WSMP/1609.2-wrapped) to JSON lines.
+    Decode(v2x::cli_codec::DecodeArgs),
+    /// Encode JSON lines (domain JSON or JER) to upper-case hex MessageFrames.
+    Encode(v2x::cli_codec::EncodeArgs),
+    /// Run a scenario in one process on virtual time.
+    Run(v2x::run::RunArgs),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Decode(args) => v2x::cli_codec::decode_cmd(args),
+        Command::Encode(args) => v2x::cli_codec::encode_cmd(args),
+        Command::Run(args) => v2x::run::execute(args).map(|()| ExitCode::SUCCESS),
+    };
+    match result {
+        Ok(code) => code,
+        // A closed pipe (`v2x decode ... | head`) is the reader's choice, not
+        // an error.
+        Err(error)
+            if error
+                .downcast_ref::<std::io::Error>()
+                .is_some_and(|e| e.kind() == std::io::ErrorKind::BrokenPipe) =>
+        {
+            ExitCode::SUCCESS
+        }
+        Err(error) => {
+            eprintln!("v2x: {error:#}");
+            ExitCode::from(2)
+        }
+    }
+}

@@ -1,0 +1,75 @@
+//! X.697 JSON Encoding Rules for the wire types, via rasn's JER codec.
+//!
+//! A frame is shown as `{"messageId": N, "value": <JER of the inner message>}`
+//! with the ASN.1 identifiers of `asn/*.asn`, so any JER decoder given the same
+//! ASN.1 reads it back (asn1tools does, in the cross-check tests).
+
+use serde_json::Value;
+
+use crate::error::{DecodeError, EncodeError};
+use crate::frame::WireMessage;
+
+/// JER of the inner message only.
+pub fn value_to_jer(message: &WireMessage) -> Result<Value, EncodeError> {
+    let what = message.type_name();
+    let text = match message {
+        WireMessage::Bsm(m) => rasn::jer::encode(m),
+        WireMessage::QueueWarning(m) => rasn::jer::encode(m),
+        WireMessage::SpeedHarmonization(m) => rasn::jer::encode(m),
+    }
+    .map_err(|e| EncodeError::from_rasn(what, &e))?;
+    serde_json::from_str(&text).map_err(|e| EncodeError::Uper {
+        what,
+        detail: format!("rasn produced invalid JSON: {e}"),
+    })
+}
+
+/// `{"messageId": N, "value": <JER>}`.
+pub fn to_jer(message: &WireMessage) -> Result<Value, EncodeError> {
+    Ok(serde_json::json!({
+        "messageId": message.message_id(),
+        "value": value_to_jer(message)?,
+    }))
+}
+
+/// Reads the JER of the inner message of type `message_id`.
+pub fn value_from_jer(message_id: u16, value: &Value) -> Result<WireMessage, DecodeError> {
+    let text = value.to_string();
+    let map =
+        |what: &'static str| move |e: rasn::error::DecodeError| DecodeError::from_rasn(what, &e);
+    match message_id {
+        crate::frame::ID_BSM => rasn::jer::decode(&text)
+            .map(WireMessage::Bsm)
+            .map_err(map("BasicSafetyMessage")),
+        crate::frame::ID_QUEUE_WARNING => rasn::jer::decode(&text)
+            .map(WireMessage::QueueWarning)
+            .map_err(map("QueueWarning")),
+        crate::frame::ID_SPEED_HARMONIZATION => rasn::jer::decode(&text)
+            .map(WireMessage::SpeedHarmonization)
+            .map_err(map("SpeedHarmonization")),
+        other => Err(DecodeError::UnknownMessageId(other)),
+    }
+}
+
+/// Reads `{"messageId": N, "value": <JER>}`.
+pub fn from_jer(frame: &Value) -> Result<WireMessage, DecodeError> {
+    let malformed = |detail: &str| DecodeError::Malformed {
+        path: "MessageFrame".into(),
+        detail: detail.into(),
+    };
+    let id = frame
+        .get("messageId")
+        .and_then(Value::as_u64)
+        .ok_or_else(|| malformed("missing or non-integer messageId"))?;
+    let id = u16::try_from(id)
+        .ok()
+        .filter(|id| *id <= 32767)
+        .ok_or_else(|| DecodeError::Constraint {
+            path: "MessageFrame.messageId".into(),
+            detail: format!("{id} is outside 0..=32767"),
+        })?;
+    let value = frame
+        .get("value")
+        .ok_or_else(|| malformed("missing value"))?;
+    value_from_jer(id, value)
+}

@@ -1,0 +1,112 @@
+//! pcap captures of WSMs, framed as a DSRC radio would hand them to Wireshark:
+//! radiotap (channel frequency, signal level) + 802.11 QoS data outside the
+//! context of a BSS (OCB: wildcard BSSID, broadcast) + LLC/SNAP with
+//! EtherType 0x88DC (WSMP) + the WSM.
+
+use std::io::Write;
+use std::time::Duration;
+
+use pcap_file::pcap::{PcapHeader, PcapPacket, PcapWriter};
+use pcap_file::DataLink;
+
+/// EtherType of WSMP (IEEE 1609.3).
+pub const ETHERTYPE_WSMP: u16 = 0x88DC;
+/// Broadcast / wildcard MAC address.
+pub const BROADCAST: [u8; 6] = [0xFF; 6];
+
+/// Per-packet radio metadata written into the radiotap header.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RadioMeta {
+    /// DSRC channel number (172..184); the frequency is 5000 + 5 * channel MHz.
+    pub channel: u8,
+    /// Modelled received (or transmitted) signal level, dBm.
+    pub signal_dbm: i8,
+    /// Transmitter MAC address.
+    pub source: [u8; 6],
+}
+
+/// Centre frequency of a 5.9 GHz DSRC channel, MHz.
+pub fn channel_mhz(channel: u8) -> u16 {
+    5000 + 5 * u16::from(channel)
+}
+
+/// Errors of the capture writer.
+#[derive(Debug, thiserror::Error)]
+pub enum PcapError {
+    /// The underlying writer failed.
+    #[error("pcap: {0}")]
+    Pcap(#[from] pcap_file::PcapError),
+}
+
+/// Appends the link-layer framing of one WSM to `out`: radiotap, 802.11 QoS
+/// data (OCB), LLC/SNAP 0x88DC, then `wsm`.
+pub fn frame_wsm(meta: &RadioMeta, sequence: u16, wsm: &[u8], out: &mut Vec<u8>) {
+    // Radiotap: version 0, pad, length 15, present = Flags | Channel | dBm
+    // antenna signal. Channel is 2-aligned, so one pad octet after Flags.
+    const RADIOTAP_LEN: u16 = 15;
+    let present: u32 = (1 << 1) | (1 << 3) | (1 << 5);
+    out.extend_from_slice(&[0, 0]);
+    out.extend_from_slice(&RADIOTAP_LEN.to_le_bytes());
+    out.extend_from_slice(&present.to_le_bytes());
+    out.push(0x00); // flags: no FCS at the end
+    out.push(0x00); // alignment pad
+    out.extend_from_slice(&channel_mhz(meta.channel).to_le_bytes());
+    out.extend_from_slice(&0x0140u16.to_le_bytes()); // OFDM, 5 GHz
+    out.push(meta.signal_dbm as u8);
+    // 802.11 QoS data, ToDS = FromDS = 0, broadcast, wildcard BSSID (OCB).
+    out.extend_from_slice(&[0x88, 0x00]); // frame control
+    out.extend_from_slice(&[0x00, 0x00]); // duration
+    out.extend_from_slice(&BROADCAST); // addr1: receiver
+    out.extend_from_slice(&meta.source); // addr2: transmitter
+    out.extend_from_slice(&BROADCAST); // addr3: wildcard BSSID
+    out.extend_from_slice(&((sequence & 0x0FFF) << 4).to_le_bytes()); // sequence control
+    out.extend_from_slice(&[0x00, 0x00]); // QoS control: TID 0 (best effort)
+                                          // LLC/SNAP
+    out.extend_from_slice(&[0xAA, 0xAA, 0x03, 0x00, 0x00, 0x00]);
+    out.extend_from_slice(&ETHERTYPE_WSMP.to_be_bytes());
+    out.extend_from_slice(wsm);
+}
+
+/// Writes WSMs to a pcap stream with link type IEEE802_11_RADIOTAP.
+#[derive(Debug)]
+pub struct WsmPcapWriter<W: Write> {
+    writer: PcapWriter<W>,
+    sequence: u16,
+    scratch: Vec<u8>,
+}
+
+impl<W: Write> WsmPcapWriter<W> {
+    /// Starts a capture (writes the global header).
+    pub fn new(writer: W) -> Result<Self, PcapError> {
+        let header = PcapHeader {
+            datalink: DataLink::IEEE802_11_RADIOTAP,
+            ..PcapHeader::default()
+        };
+        Ok(WsmPcapWriter {
+            writer: PcapWriter::with_header(writer, header)?,
+            sequence: 0,
+            scratch: Vec::with_capacity(512),
+        })
+    }
+
+    /// Writes one WSM with timestamp `time` (since the Unix epoch).
+    pub fn write_wsm(
+        &mut self,
+        time: Duration,
+        meta: &RadioMeta,
+        wsm: &[u8],
+    ) -> Result<(), PcapError> {
+        self.scratch.clear();
+        frame_wsm(meta, self.sequence, wsm, &mut self.scratch);
+        self.sequence = (self.sequence + 1) & 0x0FFF;
+        let len = self.scratch.len() as u32;
+        self.writer
+            .write_packet(&PcapPacket::new(time, len, &self.scratch))?;
+        Ok(())
+    }
+
+    /// Finishes the capture and returns the underlying writer.
+    pub fn into_inner(self) -> W {
+        self.writer.into_writer()
+    }
+}
