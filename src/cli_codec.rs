@@ -159,11 +159,15 @@ fn text_to_bytes(line: &str, kind: InputKind) -> Result<Vec<u8>, LineError> {
         .unwrap_or(&compact);
     let looks_hex = hex_text.len() % 2 == 0 && hex_text.bytes().all(|b| b.is_ascii_hexdigit());
     match kind {
-        InputKind::Hex => hex::decode(hex_text).map_err(|e| LineError::new("input", format!("not hex: {e}"))),
+        InputKind::Hex => {
+            hex::decode(hex_text).map_err(|e| LineError::new("input", format!("not hex: {e}")))
+        }
         InputKind::Base64 => base64::engine::general_purpose::STANDARD
             .decode(&compact)
             .map_err(|e| LineError::new("input", format!("not base64: {e}"))),
-        _ if looks_hex => hex::decode(hex_text).map_err(|e| LineError::new("input", format!("not hex: {e}"))),
+        _ if looks_hex => {
+            hex::decode(hex_text).map_err(|e| LineError::new("input", format!("not hex: {e}")))
+        }
         _ => base64::engine::general_purpose::STANDARD
             .decode(&compact)
             .map_err(|_| LineError::new("input", "neither hex nor base64")),
@@ -287,7 +291,9 @@ pub fn decode_stream(
         let result = match std::str::from_utf8(&buf) {
             Err(_) => Err(LineError::new("input", "line is not UTF-8 text")),
             Ok(text) if text.trim().is_empty() => continue,
-            Ok(text) => text_to_bytes(text.trim(), kind).and_then(|b| decode_bytes(&b, kind, format)),
+            Ok(text) => {
+                text_to_bytes(text.trim(), kind).and_then(|b| decode_bytes(&b, kind, format))
+            }
         };
         record(&mut summary, out, result, line_no)?;
     }
@@ -302,7 +308,11 @@ pub fn decode_cmd(args: DecodeArgs) -> anyhow::Result<ExitCode> {
     let summary = decode_stream(input, &mut out, args.input, args.format)?;
     out.flush()?;
     if summary.failed > 0 {
-        eprintln!("v2x decode: {} of {} frame(s) failed", summary.failed, summary.ok + summary.failed);
+        eprintln!(
+            "v2x decode: {} of {} frame(s) failed",
+            summary.failed,
+            summary.ok + summary.failed
+        );
         Ok(ExitCode::from(1))
     } else {
         Ok(ExitCode::SUCCESS)
@@ -313,8 +323,8 @@ fn encode_value(value: &Value, format: Format, wrap: Wrap, psid: u32) -> Result<
     let wire: WireMessage = match format {
         Format::Jer => jer::from_jer(value)?,
         Format::Json => {
-            let message: Message =
-                serde_json::from_value(value.clone()).map_err(|e| LineError::new("input", e.to_string()))?;
+            let message: Message = serde_json::from_value(value.clone())
+                .map_err(|e| LineError::new("input", e.to_string()))?;
             message.to_wire()?
         }
     };
@@ -381,7 +391,11 @@ pub fn encode_cmd(args: EncodeArgs) -> anyhow::Result<ExitCode> {
     let summary = encode_stream(input, &mut out, args.format, args.wrap, args.psid)?;
     out.flush()?;
     if summary.failed > 0 {
-        eprintln!("v2x encode: {} of {} line(s) failed", summary.failed, summary.ok + summary.failed);
+        eprintln!(
+            "v2x encode: {} of {} line(s) failed",
+            summary.failed,
+            summary.ok + summary.failed
+        );
         Ok(ExitCode::from(1))
     } else {
         Ok(ExitCode::SUCCESS)

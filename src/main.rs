@@ -5,7 +5,11 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 #[derive(Debug, Parser)]
-#[command(name = "v2x", version, about = "V2X queue warning and Dynamic Speed Harmonization emulation stack")]
+#[command(
+    name = "v2x",
+    version,
+    about = "V2X queue warning and Dynamic Speed Harmonization emulation stack"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

@@ -68,8 +68,10 @@ impl DecodeError {
         let mut path = String::from(what);
         let mut kind: &DecodeErrorKind = &error.kind;
         while let DecodeErrorKind::FieldError { name, nested } = kind {
+            // rasn names a field `Type.rust_field`; show the ASN.1 identifier.
+            let field = name.rsplit('.').next().unwrap_or(name);
             path.push('.');
-            path.push_str(name);
+            path.push_str(&asn1_identifier(field));
             kind = &nested.kind;
         }
         match kind {
@@ -100,6 +102,68 @@ impl DecodeError {
                 }
             }
         }
+    }
+}
+
+/// The ASN.1 identifier of a generated field: rasn-compiler snake-cases
+/// lowerCamelCase identifiers, and `partII` / `partII-Id` / `partII-Value`
+/// are J2735's only irregular ones. `generated_identifiers_map_back` checks
+/// this against every identifier in the bindings.
+pub(crate) fn asn1_identifier(rust_field: &str) -> String {
+    match rust_field {
+        "part_ii" => return "partII".into(),
+        "part_ii_id" => return "partII-Id".into(),
+        "part_ii_value" => return "partII-Value".into(),
+        _ => {}
+    }
+    let mut out = String::with_capacity(rust_field.len());
+    let mut upper = false;
+    for c in rust_field.chars() {
+        if c == '_' {
+            upper = true;
+        } else if upper {
+            out.extend(c.to_uppercase());
+            upper = false;
+        } else {
+            out.push(c);
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every field of the generated bindings maps back to its ASN.1
+    /// identifier (the `identifier = "..."` rasn-compiler records, or the
+    /// field name itself when they agree).
+    #[test]
+    fn generated_identifiers_map_back() {
+        let source = include_str!("generated.rs");
+        let mut pending: Option<String> = None;
+        let mut checked = 0;
+        for line in source.lines().map(str::trim) {
+            if let Some(rest) = line.split("identifier = \"").nth(1) {
+                pending = rest.split('"').next().map(str::to_owned);
+                continue;
+            }
+            if let Some(field) = line.strip_prefix("pub ").and_then(|l| l.split_once(':')) {
+                let name = field.0.trim();
+                if name
+                    .chars()
+                    .all(|c| c.is_ascii_lowercase() || c == '_' || c.is_ascii_digit())
+                {
+                    let expected = pending.take().unwrap_or_else(|| name.to_owned());
+                    assert_eq!(asn1_identifier(name), expected, "field {name}");
+                    checked += 1;
+                }
+            }
+            if line.starts_with("pub fn") || line.starts_with("impl") {
+                pending = None;
+            }
+        }
+        assert!(checked > 50, "only {checked} fields found");
     }
 }
 

@@ -14,8 +14,12 @@ fn vectors_dir() -> PathBuf {
 
 fn frames() -> Vec<Vec<u8>> {
     let path = vectors_dir().join("bsm_hex.txt");
-    let text = std::fs::read_to_string(&path)
-        .unwrap_or_else(|e| panic!("{}: {e} (the shared vectors must sit beside the project)", path.display()));
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| {
+        panic!(
+            "{}: {e} (the shared vectors must sit beside the project)",
+            path.display()
+        )
+    });
     text.lines()
         .filter(|l| !l.trim().is_empty())
         .map(|l| hex::decode(l.trim()).expect("hex line"))
@@ -80,7 +84,12 @@ fn all_vectors_decode_reencode_and_match_the_index() {
     for (frame, row) in frames.iter().zip(&index) {
         assert_eq!(frame.len(), row.bytes, "line {}", row.line);
         let wire = decode_frame(frame).unwrap_or_else(|e| panic!("line {}: {e}", row.line));
-        assert_eq!(encode_frame(&wire).unwrap(), *frame, "line {} re-encodes", row.line);
+        assert_eq!(
+            encode_frame(&wire).unwrap(),
+            *frame,
+            "line {} re-encodes",
+            row.line
+        );
         let b = bsm(wire);
         let c = &b.core_data;
         assert_eq!(c.msg_cnt.0, row.msg_cnt, "line {} msgCnt", row.line);
@@ -93,7 +102,10 @@ fn all_vectors_decode_reencode_and_match_the_index() {
         with_part_ii += usize::from(b.part_ii.is_some());
     }
     // The set is meant to exercise Part II; make sure it does.
-    assert!(with_part_ii > 100, "only {with_part_ii} frames carry Part II");
+    assert!(
+        with_part_ii > 100,
+        "only {with_part_ii} frames carry Part II"
+    );
 }
 
 #[test]
@@ -129,10 +141,16 @@ fn domain_values_are_si() {
     let err = bad.to_wire().unwrap_err();
     assert_eq!(err.field, "BasicSafetyMessage.speed_mps");
     bad.speed_mps = Some(f64::NAN);
-    assert_eq!(bad.to_wire().unwrap_err().field, "BasicSafetyMessage.speed_mps");
+    assert_eq!(
+        bad.to_wire().unwrap_err().field,
+        "BasicSafetyMessage.speed_mps"
+    );
     let mut bad = b;
     bad.lat_deg = Some(90.5);
-    assert_eq!(bad.to_wire().unwrap_err().field, "BasicSafetyMessage.lat_deg");
+    assert_eq!(
+        bad.to_wire().unwrap_err().field,
+        "BasicSafetyMessage.lat_deg"
+    );
 }
 
 #[test]

@@ -288,22 +288,10 @@ impl Bsm {
             )? as i32),
             accuracy,
             transmission_to_wire(self.transmission),
-            wire::Speed(opt_to_units(
-                "speed_mps",
-                self.speed_mps,
-                SPEED,
-                0,
-                8190,
-                8191,
-            )? as u16),
-            wire::Heading(opt_to_units(
-                "heading_deg",
-                self.heading_deg,
-                HEADING,
-                0,
-                28799,
-                28800,
-            )? as u16),
+            wire::Speed(opt_to_units("speed_mps", self.speed_mps, SPEED, 0, 8190, 8191)? as u16),
+            wire::Heading(
+                opt_to_units("heading_deg", self.heading_deg, HEADING, 0, 28799, 28800)? as u16,
+            ),
             wire::SteeringWheelAngle(opt_to_units(
                 "steering_wheel_angle_deg",
                 self.steering_wheel_angle_deg,
@@ -363,11 +351,7 @@ impl Bsm {
             accuracy: PositionalAccuracy {
                 semi_major_m: from_units(c.accuracy.semi_major.0.into(), ACCURACY, 255),
                 semi_minor_m: from_units(c.accuracy.semi_minor.0.into(), ACCURACY, 255),
-                orientation_deg: from_units(
-                    c.accuracy.orientation.0.into(),
-                    ORIENTATION,
-                    65535,
-                ),
+                orientation_deg: from_units(c.accuracy.orientation.0.into(), ORIENTATION, 65535),
             },
             transmission: transmission_from_wire(c.transmission),
             speed_mps: from_units(c.speed.0.into(), SPEED, 8191),

@@ -69,7 +69,10 @@ pub(crate) fn to_units(
     max: i64,
 ) -> Result<i64, ConversionError> {
     if !value.is_finite() {
-        return Err(ConversionError::new(field, format!("{value} is not a finite number")));
+        return Err(ConversionError::new(
+            field,
+            format!("{value} is not a finite number"),
+        ));
     }
     let units = unit.from_si(value).round();
     if units < min as f64 || units > max as f64 {
@@ -273,13 +276,7 @@ impl Position {
     }
 
     pub(crate) fn to_wire(&self) -> Result<wire::Position3D, ConversionError> {
-        let lat = to_units(
-            "lat_deg",
-            self.lat_deg,
-            LATLON,
-            -900_000_000,
-            900_000_000,
-        )?;
+        let lat = to_units("lat_deg", self.lat_deg, LATLON, -900_000_000, 900_000_000)?;
         let long = to_units(
             "lon_deg",
             self.lon_deg,
@@ -289,11 +286,9 @@ impl Position {
         )?;
         let elevation = match self.elevation_m {
             None => None,
-            Some(e) => {
-                Some(wire::Elevation(
-                    to_units("elevation_m", e, ELEVATION, -4096, 61439)? as i32,
-                ))
-            }
+            Some(e) => Some(wire::Elevation(
+                to_units("elevation_m", e, ELEVATION, -4096, 61439)? as i32,
+            )),
         };
         Ok(wire::Position3D::new(
             wire::Latitude(lat as i32),
@@ -313,10 +308,7 @@ impl Position {
             lon_deg,
             // Absent is None; a present -4096 ("unavailable") stays -409.6 m
             // so that the wire value survives a round trip.
-            elevation_m: p
-                .elevation
-                .as_ref()
-                .map(|e| ELEVATION.to_si(e.0.into())),
+            elevation_m: p.elevation.as_ref().map(|e| ELEVATION.to_si(e.0.into())),
             regional: regional_from_wire(&p.regional),
         })
     }

@@ -142,9 +142,7 @@ fn seq_len(field: &str, len: usize, max: usize) -> Result<(), ConversionError> {
 }
 
 fn speed_to_wire(field: &str, v: f64) -> Result<wire::Speed, ConversionError> {
-    Ok(wire::Speed(
-        to_units(field, v, SPEED, 0, 8190)? as u16,
-    ))
+    Ok(wire::Speed(to_units(field, v, SPEED, 0, 8190)? as u16))
 }
 
 fn speed_from_wire(field: &str, s: &wire::Speed) -> Result<f64, ConversionError> {
@@ -161,13 +159,9 @@ impl Queue {
             speed_to_wire("speed_mps", self.speed_mps)?,
             match self.growth_mps {
                 None => None,
-                Some(g) => Some(wire::QueueGrowthRate(to_units(
-                    "growth_mps",
-                    g,
-                    SPEED,
-                    -8191,
-                    8191,
-                )? as i16)),
+                Some(g) => Some(wire::QueueGrowthRate(
+                    to_units("growth_mps", g, SPEED, -8191, 8191)? as i16,
+                )),
             },
             match self.confidence_pct {
                 None => None,
@@ -187,10 +181,7 @@ impl Queue {
             back: Position::from_wire(&q.back_of_queue).map_err(|e| e.within("backOfQueue"))?,
             front: Position::from_wire(&q.front_of_queue).map_err(|e| e.within("frontOfQueue"))?,
             speed_mps: speed_from_wire("speedInQueue", &q.speed_in_queue)?,
-            growth_mps: q
-                .growth_rate
-                .as_ref()
-                .map(|g| SPEED.to_si(g.0.into())),
+            growth_mps: q.growth_rate.as_ref().map(|g| SPEED.to_si(g.0.into())),
             confidence_pct: q.confidence.as_ref().map(|c| c.0),
         })
     }
