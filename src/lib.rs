@@ -5,4 +5,6 @@
 //! binary and these modules.
 
 pub mod cli_codec;
+pub mod figures;
 pub mod run;
+pub mod scenario;

@@ -1,14 +1,178 @@
-//! `v2x run`: placeholder until the dsh crate lands.
-use anyhow::bail;
+//! `v2x run SCENARIO`: the whole system in one process on virtual time.
+//!
+//! Until the emulated link exists information is ideal: the OBU learns the true queue
+//! (aged by `info.age_s`) every `info.interval_s` once it is within the activation range.
+//! Writes, under the output folder (default `out/<scenario name>/`):
+//! `<profile>/trajectory.csv`, `<profile>/metrics.json`, the resolved scenario, and for
+//! `--profile all` the figures `figure-distance.{png,svg}` and `figure-time.{png,svg}`.
+//! Prints a table of the metrics.
+
+use crate::figures::{figure_distance, figure_time, FigureContext, FigureRun};
+use crate::scenario::Scenario;
+use anyhow::Context;
+use dsh::{Metrics, Profile, SimResult};
+use std::fmt::Write as _;
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+
+/// Which profile(s) to run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ProfileChoice {
+    /// No DSH (the driver baseline).
+    None,
+    /// Step.
+    Step,
+    /// Step-Sigmoid.
+    StepSigmoid,
+    /// Single-Sigmoid.
+    SingleSigmoid,
+    /// All four, with the figures.
+    All,
+}
 
 /// Arguments of `v2x run`.
 #[derive(Debug, clap::Args)]
 pub struct RunArgs {
     /// Scenario file (TOML).
-    pub scenario: std::path::PathBuf,
+    pub scenario: PathBuf,
+    /// Profile to run; `all` runs the four and draws the figures. Default: the
+    /// scenario's `dsh.profile`.
+    #[arg(long, value_enum)]
+    pub profile: Option<ProfileChoice>,
+    /// Output folder. Default: `out/<scenario name>/`.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Override a scenario field by dotted path, e.g. `--set queue.growth_mps=2`
+    /// (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
 }
 
-/// Runs a scenario.
-pub fn execute(_args: RunArgs) -> anyhow::Result<()> {
-    bail!("v2x run is not implemented yet")
+/// One finished run.
+#[derive(Debug, Clone)]
+pub struct ProfileRun {
+    /// Profile.
+    pub profile: Profile,
+    /// Samples and metrics.
+    pub result: SimResult,
+}
+
+/// Runs `profiles` on `scenario` (pure: no files).
+pub fn run_profiles(scenario: &Scenario, profiles: &[Profile]) -> Vec<ProfileRun> {
+    profiles
+        .iter()
+        .map(|&profile| ProfileRun {
+            profile,
+            result: dsh::simulate(&scenario.sim_config(profile)),
+        })
+        .collect()
+}
+
+/// Runs a scenario and writes its outputs.
+pub fn execute(args: RunArgs) -> anyhow::Result<()> {
+    let scenario = Scenario::load(&args.scenario, &args.set)?;
+    let choice = args.profile;
+    let profiles: Vec<Profile> = match choice {
+        Some(ProfileChoice::All) => Profile::ALL.to_vec(),
+        Some(ProfileChoice::None) => vec![Profile::None],
+        Some(ProfileChoice::Step) => vec![Profile::Step],
+        Some(ProfileChoice::StepSigmoid) => vec![Profile::StepSigmoid],
+        Some(ProfileChoice::SingleSigmoid) => vec![Profile::SingleSigmoid],
+        None => vec![scenario.dsh.profile],
+    };
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| Path::new("out").join(&scenario.name));
+    std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
+    std::fs::write(
+        out.join("scenario.resolved.toml"),
+        toml::to_string(&scenario).context("cannot serialise the scenario")?,
+    )?;
+    let runs = run_profiles(&scenario, &profiles);
+    for run in &runs {
+        let dir = out.join(run.profile.name());
+        std::fs::create_dir_all(&dir)?;
+        write_trajectory(&dir.join("trajectory.csv"), &run.result)?;
+        let json = serde_json::to_string_pretty(&run.result.metrics)?;
+        std::fs::write(dir.join("metrics.json"), json + "\n")?;
+    }
+    if choice == Some(ProfileChoice::All) {
+        let figure_runs: Vec<FigureRun<'_>> = runs
+            .iter()
+            .map(|r| FigureRun {
+                profile: r.profile,
+                result: &r.result,
+            })
+            .collect();
+        let ctx = FigureContext {
+            name: &scenario.name,
+            speed_limit_mps: scenario.road.speed_limit_mps,
+            queue_zone_m: (scenario.queue.back_m, scenario.queue.front_m),
+        };
+        figure_distance(&out, &figure_runs, &ctx)?;
+        figure_time(&out, &figure_runs, &ctx)?;
+    }
+    let metrics: Vec<&Metrics> = runs.iter().map(|r| &r.result.metrics).collect();
+    let mut stdout = std::io::stdout().lock();
+    write!(stdout, "{}", metrics_table(&metrics))?;
+    writeln!(stdout, "outputs in {}", out.display())?;
+    Ok(())
+}
+
+fn write_trajectory(path: &Path, r: &SimResult) -> anyhow::Result<()> {
+    let mut s = String::with_capacity(r.samples.len() * 64);
+    s.push_str("t_s,d_m,v_mps,a_mps2,v_ref_mps,jerk_mps3,phase,true_boq_m\n");
+    for p in &r.samples {
+        let phase = match p.phase {
+            dsh::Phase::Cruise => "cruise",
+            dsh::Phase::Approach => "approach",
+            dsh::Phase::InQueue => "in-queue",
+            dsh::Phase::Recovery => "recovery",
+            dsh::Phase::Fallback => "fallback",
+        };
+        let _ = writeln!(
+            s,
+            "{:.2},{:.3},{:.4},{:.4},{:.4},{:.4},{},{:.3}",
+            p.t_s, p.d_m, p.v_mps, p.a_mps2, p.v_ref_mps, p.jerk_mps3, phase, p.true_back_m
+        );
+    }
+    std::fs::write(path, s).with_context(|| format!("cannot write {}", path.display()))
+}
+
+fn opt(v: Option<f64>, decimals: usize) -> String {
+    v.map_or_else(|| "-".to_string(), |x| format!("{x:.decimals$}"))
+}
+
+/// The metrics as a Markdown table (also what `v2x run` prints).
+pub fn metrics_table(metrics: &[&Metrics]) -> String {
+    let mut s = String::new();
+    s.push_str(
+        "| profile | activation t (s) | v_0 (m/s) | to BOQ (m) | v at BOQ (m/s) | queue exit t (s) \
+         | max decel (m/s²) | max accel (m/s²) | max jerk (m/s³) | RMS accel (m/s²) \
+         | RMS jerk (m/s³) | hard brakes | min TTC (s) | travel time (s) | fuel (L) |\n",
+    );
+    s.push_str("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
+    for m in metrics {
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {} | {} | {:.2} | {:.2} | {:.3} | {:.3} | {:.3} | {} | {} | {} | {:.3} |",
+            m.profile,
+            opt(m.activation_time_s, 1),
+            opt(m.activation_speed_mps, 1),
+            opt(m.activation_distance_m, 0),
+            opt(m.speed_at_boq_mps, 2),
+            opt(m.queue_exit_time_s, 1),
+            m.max_decel_mps2,
+            m.max_accel_mps2,
+            m.max_jerk_mps3,
+            m.rms_accel_mps2,
+            m.rms_jerk_mps3,
+            m.hard_brake_events,
+            opt(m.min_ttc_s, 1),
+            opt(m.travel_time_s, 1),
+            m.fuel_l,
+        );
+    }
+    s
 }
