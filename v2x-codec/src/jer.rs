@@ -1,8 +1,15 @@
 //! X.697 JSON Encoding Rules for the wire types, via rasn's JER codec.
 //!
-//! A frame is shown as `{"messageId": N, "value": <JER of the inner message>}`
-//! with the ASN.1 identifiers of `asn/*.asn`, so any JER decoder given the same
-//! ASN.1 reads it back (asn1tools does, in the cross-check tests).
+//! A frame is shown as `{"messageId": N, "value": <JER of the inner message>}`:
+//! the X.697 form of J2735's MessageFrame, whose `value` is an open type and
+//! so is encoded as the JER of the message it carries. The inner `value` is
+//! standard JER of `BasicSafetyMessage`, `QueueWarning` or
+//! `SpeedHarmonization` with the identifiers of `asn/*.asn`; any JER decoder
+//! given those files reads it as that type (asn1tools does, in the
+//! cross-check tests). Note that `asn/*.asn` spells `MessageFrame.value` as
+//! an OCTET STRING (the open type's UPER form), so the JER of *that*
+//! MessageFrame type would be a hex string instead; `rasn::jer` on
+//! [`crate::wire::MessageFrame`] gives it when wanted.
 
 use serde_json::Value;
 
