@@ -1,7 +1,20 @@
-//! The emulated DSRC link shared by the emulators, the in-process runner,
+//! The emulated DSRC link, shared by the emulators, the in-process runner,
 //! tests and fuzzing.
 //!
-//! So far: [`pcap`], captures of WSMs as Wireshark expects them from a DSRC
-//! radio (radiotap + 802.11 OCB + LLC/SNAP + WSMP).
+//! - [`frame`]: the link frame (emulation header + WSM), a zero-copy view
+//!   with a checked constructor.
+//! - [`config`]: the scenario's `[link]` table.
+//! - [`model`]: the sans-IO, seeded radio model applied at each receiver.
+//! - [`pcap`]: captures of WSMs as Wireshark expects them from a DSRC radio.
+//! - [`types`]: time, node ids, positions.
 
+pub mod config;
+pub mod frame;
+pub mod model;
 pub mod pcap;
+pub mod types;
+
+pub use config::LinkConfig;
+pub use frame::{FrameError, LinkFrame, LinkFrameRepr};
+pub use model::{Delivery, LossReason, RadioModel};
+pub use types::{GeoPos, Instant, NodeId, TxMeta};
