@@ -185,11 +185,15 @@ fn check(ok: bool, key: &str, problem: impl FnOnce() -> String) -> Result<(), Co
 }
 
 fn probability(key: &str, p: f64) -> Result<(), ConfigError> {
-    check((0.0..=1.0).contains(&p), key, || format!("{p} is not a probability in [0, 1]"))
+    check((0.0..=1.0).contains(&p), key, || {
+        format!("{p} is not a probability in [0, 1]")
+    })
 }
 
 fn non_negative(key: &str, v: f64) -> Result<(), ConfigError> {
-    check(v.is_finite() && v >= 0.0, key, || format!("{v} must be finite and >= 0"))
+    check(v.is_finite() && v >= 0.0, key, || {
+        format!("{v} must be finite and >= 0")
+    })
 }
 
 fn check_gilbert(prefix: &str, g: &Gilbert) -> Result<(), ConfigError> {
@@ -197,16 +201,20 @@ fn check_gilbert(prefix: &str, g: &Gilbert) -> Result<(), ConfigError> {
     probability(&format!("{prefix}.p_bad_good"), g.p_bad_good)?;
     probability(&format!("{prefix}.loss_good"), g.loss_good)?;
     probability(&format!("{prefix}.loss_bad"), g.loss_bad)?;
-    check(g.p_good_bad == 0.0 || g.p_bad_good > 0.0, &format!("{prefix}.p_bad_good"), || {
-        "must be > 0 when p_good_bad > 0, or the chain never leaves the bad state".into()
-    })
+    check(
+        g.p_good_bad == 0.0 || g.p_bad_good > 0.0,
+        &format!("{prefix}.p_bad_good"),
+        || "must be > 0 when p_good_bad > 0, or the chain never leaves the bad state".into(),
+    )
 }
 
 fn check_outages(prefix: &str, outages: &[Outage]) -> Result<(), ConfigError> {
     for (i, o) in outages.iter().enumerate() {
-        check(o.start_s.is_finite() && o.end_s.is_finite() && o.start_s <= o.end_s, &format!("{prefix}[{i}]"), || {
-            format!("start_s {} must not be after end_s {}", o.start_s, o.end_s)
-        })?;
+        check(
+            o.start_s.is_finite() && o.end_s.is_finite() && o.start_s <= o.end_s,
+            &format!("{prefix}[{i}]"),
+            || format!("start_s {} must not be after end_s {}", o.start_s, o.end_s),
+        )?;
     }
     Ok(())
 }
@@ -225,16 +233,22 @@ impl LinkConfig {
         let mut last = f64::NEG_INFINITY;
         for (i, [d, pdr]) in self.pdr_table.iter().enumerate() {
             non_negative(&format!("pdr_table[{i}][0]"), *d)?;
-            check(*d > last, &format!("pdr_table[{i}][0]"), || "distances must increase".into())?;
+            check(*d > last, &format!("pdr_table[{i}][0]"), || {
+                "distances must increase".into()
+            })?;
             probability(&format!("pdr_table[{i}][1]"), *pdr)?;
             last = *d;
         }
-        check(self.model != LinkModel::PdrTable || !self.pdr_table.is_empty(), "pdr_table", || {
-            "model pdr-table needs at least one [distance_m, pdr] point".into()
-        })?;
-        check(self.path_loss_exponent.is_finite() && self.path_loss_exponent > 0.0, "path_loss_exponent", || {
-            format!("{} must be > 0", self.path_loss_exponent)
-        })?;
+        check(
+            self.model != LinkModel::PdrTable || !self.pdr_table.is_empty(),
+            "pdr_table",
+            || "model pdr-table needs at least one [distance_m, pdr] point".into(),
+        )?;
+        check(
+            self.path_loss_exponent.is_finite() && self.path_loss_exponent > 0.0,
+            "path_loss_exponent",
+            || format!("{} must be > 0", self.path_loss_exponent),
+        )?;
         for (key, v) in [
             ("tx_power_dbm", self.tx_power_dbm),
             ("reference_loss_db", self.reference_loss_db),

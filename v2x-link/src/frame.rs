@@ -232,7 +232,9 @@ impl LinkFrameRepr {
         out.extend_from_slice(&sat_i32(m.position.lat_deg * 1e7).to_be_bytes());
         out.extend_from_slice(&sat_i32(m.position.lon_deg * 1e7).to_be_bytes());
         out.extend_from_slice(&sat_i32(m.position.alt_m * 100.0).to_be_bytes());
-        let power = (m.tx_power_dbm * 100.0).round().clamp(f64::from(i16::MIN), f64::from(i16::MAX)) as i16;
+        let power = (m.tx_power_dbm * 100.0)
+            .round()
+            .clamp(f64::from(i16::MIN), f64::from(i16::MAX)) as i16;
         out.extend_from_slice(&power.to_be_bytes());
         out.push(m.channel);
         out.push(0);
@@ -264,8 +266,15 @@ mod tests {
         let mut out = Vec::new();
         LinkFrameRepr { meta: meta() }.emit(&[0xAA, 0xBB], &mut out);
         assert_eq!(out.len(), HEADER_LEN + 2);
-        assert_eq!(out[..16], [b'V', b'2', b'X', b'L', 1, 40, 0, 0, 0, 0, 0, 7, 1, 2, 3, 4]);
-        assert_eq!(out[36..40], [0x08, 0x02, 172, 0], "2050 centi-dBm, channel 172");
+        assert_eq!(
+            out[..16],
+            [b'V', b'2', b'X', b'L', 1, 40, 0, 0, 0, 0, 0, 7, 1, 2, 3, 4]
+        );
+        assert_eq!(
+            out[36..40],
+            [0x08, 0x02, 172, 0],
+            "2050 centi-dBm, channel 172"
+        );
         let frame = LinkFrame::new_checked(&out[..]).unwrap();
         let back = frame.meta();
         assert_eq!(back.sender, NodeId(7));
@@ -291,24 +300,47 @@ mod tests {
     fn bad_frames_are_typed() {
         let mut good = Vec::new();
         LinkFrameRepr { meta: meta() }.emit(&[1], &mut good);
-        assert_eq!(LinkFrame::new_checked(&[][..]).unwrap_err(), FrameError::Truncated { len: 0 });
-        assert_eq!(LinkFrame::new_checked(&good[..20]).unwrap_err(), FrameError::Truncated { len: 20 });
-        assert_eq!(LinkFrame::new_checked(&b"GET / HTTP/1.1"[..]).unwrap_err(), FrameError::BadMagic);
+        assert_eq!(
+            LinkFrame::new_checked(&[][..]).unwrap_err(),
+            FrameError::Truncated { len: 0 }
+        );
+        assert_eq!(
+            LinkFrame::new_checked(&good[..20]).unwrap_err(),
+            FrameError::Truncated { len: 20 }
+        );
+        assert_eq!(
+            LinkFrame::new_checked(&b"GET / HTTP/1.1"[..]).unwrap_err(),
+            FrameError::BadMagic
+        );
         let mut v = good.clone();
         v[field::VERSION] = 2;
-        assert_eq!(LinkFrame::new_checked(&v[..]).unwrap_err(), FrameError::UnsupportedVersion(2));
+        assert_eq!(
+            LinkFrame::new_checked(&v[..]).unwrap_err(),
+            FrameError::UnsupportedVersion(2)
+        );
         let mut v = good.clone();
         v[field::HEADER_LEN] = 12;
-        assert_eq!(LinkFrame::new_checked(&v[..]).unwrap_err(), FrameError::BadHeaderLength(12));
+        assert_eq!(
+            LinkFrame::new_checked(&v[..]).unwrap_err(),
+            FrameError::BadHeaderLength(12)
+        );
         let mut v = good.clone();
         v[field::HEADER_LEN] = 200;
-        assert_eq!(LinkFrame::new_checked(&v[..]).unwrap_err(), FrameError::Truncated { len: 41 });
+        assert_eq!(
+            LinkFrame::new_checked(&v[..]).unwrap_err(),
+            FrameError::Truncated { len: 41 }
+        );
         assert_eq!(
             LinkFrame::new_checked(&vec![0u8; MAX_DATAGRAM + 1][..]).unwrap_err(),
             FrameError::Oversize(MAX_DATAGRAM + 1)
         );
-        // Every prefix of a good frame is rejected or parses; none panics.
-        for len in 0..good.len() {
+        // Every prefix shorter than the header is rejected; the header alone
+        // is a frame with an empty WSM.
+        assert!(LinkFrame::new_checked(&good[..HEADER_LEN])
+            .unwrap()
+            .payload()
+            .is_empty());
+        for len in 0..HEADER_LEN {
             assert!(LinkFrame::new_checked(&good[..len]).is_err());
         }
     }

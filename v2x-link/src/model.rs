@@ -79,7 +79,12 @@ pub struct RadioModel {
 impl RadioModel {
     /// A model for `receiver` with the scenario's time zero at `epoch`
     /// (outages are given in scenario seconds).
-    pub fn new(config: &LinkConfig, seed: u64, receiver: NodeId, epoch: Instant) -> Result<Self, ConfigError> {
+    pub fn new(
+        config: &LinkConfig,
+        seed: u64,
+        receiver: NodeId,
+        epoch: Instant,
+    ) -> Result<Self, ConfigError> {
         config.validate()?;
         Ok(RadioModel {
             config: config.clone(),
@@ -121,7 +126,11 @@ impl RadioModel {
         let distance = tx.position.distance_m(rx_pos);
         let t_s = tx.tx_time.saturating_since(self.epoch).as_secs_f64();
         let config = self.config.clone();
-        if config.outages.iter().any(|o| t_s >= o.start_s && t_s < o.end_s) {
+        if config
+            .outages
+            .iter()
+            .any(|o| t_s >= o.start_s && t_s < o.end_s)
+        {
             return Delivery::Drop(LossReason::Outage);
         }
         if config.model != LinkModel::Ideal && distance > config.range_m {
@@ -142,6 +151,9 @@ impl RadioModel {
             at = at.max(pair.last_delivery);
             pair.last_delivery = at;
         }
-        Delivery::Deliver { at, rx_power_dbm: None }
+        Delivery::Deliver {
+            at,
+            rx_power_dbm: None,
+        }
     }
 }

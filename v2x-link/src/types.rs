@@ -49,14 +49,20 @@ impl Instant {
 impl Add<Duration> for Instant {
     type Output = Instant;
     fn add(self, d: Duration) -> Instant {
-        Instant(self.0.saturating_add(d.as_micros().min(u128::from(u64::MAX)) as u64))
+        Instant(
+            self.0
+                .saturating_add(d.as_micros().min(u128::from(u64::MAX)) as u64),
+        )
     }
 }
 
 impl Sub<Duration> for Instant {
     type Output = Instant;
     fn sub(self, d: Duration) -> Instant {
-        Instant(self.0.saturating_sub(d.as_micros().min(u128::from(u64::MAX)) as u64))
+        Instant(
+            self.0
+                .saturating_sub(d.as_micros().min(u128::from(u64::MAX)) as u64),
+        )
     }
 }
 
@@ -153,7 +159,11 @@ mod tests {
     fn distances_are_metres() {
         let a = GeoPos::new(40.0, -83.0);
         let b = a.offset(1000.0, 0.0, 0.0);
-        assert!((a.distance_m(&b) - 1000.0).abs() < 0.01, "{}", a.distance_m(&b));
+        assert!(
+            (a.distance_m(&b) - 1000.0).abs() < 0.01,
+            "{}",
+            a.distance_m(&b)
+        );
         let c = a.offset(0.0, 0.0, 100.0);
         assert!((a.distance_m(&c) - 100.0).abs() < 1e-9);
         let d = a.offset(300.0, 400.0, 0.0);
