@@ -4,17 +4,20 @@
 //! - [`frame`]: the link frame (emulation header + WSM), a zero-copy view
 //!   with a checked constructor.
 //! - [`config`]: the scenario's `[link]` table.
+//! - [`medium`]: the in-memory medium on a virtual clock.
 //! - [`model`]: the sans-IO, seeded radio model applied at each receiver.
 //! - [`pcap`]: captures of WSMs as Wireshark expects them from a DSRC radio.
 //! - [`types`]: time, node ids, positions.
 
 pub mod config;
 pub mod frame;
+pub mod medium;
 pub mod model;
 pub mod pcap;
 pub mod types;
 
 pub use config::LinkConfig;
 pub use frame::{FrameError, LinkFrame, LinkFrameRepr};
+pub use medium::{Delivered, Medium, MediumStats};
 pub use model::{Delivery, LossReason, RadioModel};
 pub use types::{GeoPos, Instant, NodeId, TxMeta};
