@@ -30,7 +30,7 @@ pub use driver::{Driver, DriverParams};
 pub use metrics::Metrics;
 pub use planner::{Activation, DshParams, Guidance, Phase, Planner, QueueReport};
 pub use profile::{Plan, Profile, ProfileParams, QueueGeometry};
-pub use sim::{simulate, IdealInfo, QueueTruth, Sample, SimConfig, SimResult};
+pub use sim::{simulate, EgoLoop, IdealInfo, QueueTruth, Sample, SimConfig, SimResult};
 pub use vehicle::{Vehicle, VehicleParams, VehicleState};
 
 /// Standard gravity (m/s^2), for the 0.4 g hard-braking threshold.

@@ -123,31 +123,139 @@ pub struct SimResult {
     pub activation: Option<Activation>,
 }
 
+/// The ego vehicle's closed loop, one control step at a time: planner, driver, vehicle
+/// and metrics. [`simulate`] drives it with ideal information; the OBU agent drives the
+/// same loop with the reports it decodes from the link.
+#[derive(Debug, Clone)]
+pub struct EgoLoop {
+    profile: Profile,
+    activation_range_m: f64,
+    dt_s: f64,
+    vehicle: Vehicle,
+    driver: Driver,
+    planner: Planner,
+    rec: MetricsRecorder,
+    jerk: f64,
+    activation_distance: Option<f64>,
+}
+
+impl EgoLoop {
+    /// A car at the configuration's start position and speed.
+    pub fn new(cfg: &SimConfig) -> Self {
+        EgoLoop {
+            profile: cfg.profile,
+            activation_range_m: cfg.dsh.activation_range_m,
+            dt_s: cfg.dt_s,
+            vehicle: Vehicle::new(cfg.vehicle, cfg.start_m, cfg.start_speed_mps),
+            driver: Driver::new(cfg.driver, cfg.start_speed_mps.min(cfg.speed_limit_mps)),
+            planner: Planner::new(cfg.profile, cfg.dsh, cfg.speed_limit_mps),
+            rec: MetricsRecorder::default(),
+            jerk: 0.0,
+            activation_distance: None,
+        }
+    }
+
+    /// Hands a received queue report to the planner (DSH uses only what it receives).
+    pub fn handle_report(&mut self, report: QueueReport) {
+        self.planner.handle_report(report);
+    }
+
+    /// The car now.
+    pub fn state(&self) -> crate::VehicleState {
+        self.vehicle.state
+    }
+
+    /// The planner (phase, activation, counters).
+    pub fn planner(&self) -> &Planner {
+        &self.planner
+    }
+
+    /// The activation range (m).
+    pub fn activation_range_m(&self) -> f64 {
+        self.activation_range_m
+    }
+
+    /// One control step at time `t_s`: plans, records the sample and the metrics at
+    /// `t_s`, then advances the vehicle by `dt`. `truth` (the real queue) is used only
+    /// for the driver's own sight of the queue and for scoring.
+    pub fn step(&mut self, t_s: f64, truth: &QueueTruth) -> Sample {
+        let st = self.vehicle.state;
+        let back_now = truth.back_at(t_s);
+        let was_active = self.planner.activation().is_some();
+        let guidance = self.planner.update(t_s, st.d_m, st.v_mps);
+        if !was_active && self.planner.activation().is_some() {
+            self.activation_distance = Some(back_now - st.d_m);
+        }
+        let seen = SeenQueue {
+            back_m: back_now,
+            front_m: truth.front_at(t_s),
+            speed_mps: truth.speed_mps,
+        };
+        let drv = self.driver.command(t_s, st.d_m, st.v_mps, Some(seen));
+        let (a_cmd, v_ref) = match guidance {
+            Guidance::Advisory { v_ref } => (self.vehicle.speed_command(v_ref), v_ref),
+            Guidance::Driver => (drv.a_cmd, drv.v_des),
+        };
+        let sample = Sample {
+            t_s,
+            d_m: st.d_m,
+            v_mps: st.v_mps,
+            a_mps2: st.a_mps2,
+            jerk_mps3: self.jerk,
+            v_ref_mps: v_ref,
+            phase: self.planner.phase(),
+            true_back_m: back_now,
+        };
+        self.rec.push(&MetricSample {
+            t_s,
+            d_m: st.d_m,
+            v_mps: st.v_mps,
+            a_mps2: st.a_mps2,
+            jerk_mps3: self.jerk,
+            dt_s: self.dt_s,
+            boq_m: back_now,
+            foq_m: truth.front_at(t_s),
+            v_q_mps: truth.speed_mps,
+        });
+        self.jerk = self.vehicle.step(a_cmd, self.dt_s);
+        sample
+    }
+
+    /// The metrics of the run; `travel_time_s` is when the car passed the section's end.
+    pub fn finish(&self, travel_time_s: Option<f64>) -> (Metrics, Option<Activation>) {
+        let activation = self.planner.activation();
+        let mut metrics = self.rec.finish(self.profile.name(), travel_time_s);
+        if let Some(a) = activation {
+            metrics.activation_time_s = Some(a.time_s);
+            metrics.activation_position_m = Some(a.position_m);
+            metrics.activation_speed_mps = Some(a.speed_mps);
+            metrics.activation_distance_m = self.activation_distance;
+        }
+        metrics.replans = self.planner.replans();
+        metrics.fallbacks = self.planner.fallbacks();
+        (metrics, activation)
+    }
+}
+
 /// Runs one scenario to the end of the section or the duration, whichever comes first.
 pub fn simulate(cfg: &SimConfig) -> SimResult {
     let dt = cfg.dt_s;
     let steps = (cfg.duration_s / dt).round() as u64;
-    let mut vehicle = Vehicle::new(cfg.vehicle, cfg.start_m, cfg.start_speed_mps);
-    let mut driver = Driver::new(cfg.driver, cfg.start_speed_mps.min(cfg.speed_limit_mps));
-    let mut planner = Planner::new(cfg.profile, cfg.dsh, cfg.speed_limit_mps);
-    let mut rec = MetricsRecorder::default();
+    let mut ego = EgoLoop::new(cfg);
     let mut samples = Vec::with_capacity(steps as usize + 1);
     let mut next_info_step: u64 = 0;
     let info_every = ((cfg.info.interval_s / dt).round() as u64).max(1);
-    let mut jerk = 0.0;
     let mut travel = None;
-    let mut activation_distance = None;
+    let q = cfg.queue;
     for k in 0..=steps {
         let t = k as f64 * dt;
-        let st = vehicle.state;
-        let q = cfg.queue;
-        let back_now = q.back_at(t);
+        let d = ego.state().d_m;
         if cfg.profile != Profile::None
             && k >= next_info_step
-            && back_now - st.d_m <= cfg.dsh.activation_range_m
+            && q.back_at(t) - d <= cfg.dsh.activation_range_m
         {
             let t_gen = t - cfg.info.age_s;
-            planner.handle_report(QueueReport {
+            ego.handle_report(QueueReport {
                 source: 1,
                 queue_id: 1,
                 generated_s: t_gen,
@@ -159,61 +267,14 @@ pub fn simulate(cfg: &SimConfig) -> SimResult {
             });
             next_info_step = k + info_every;
         }
-        let was_active = planner.activation().is_some();
-        let guidance = planner.update(t, st.d_m, st.v_mps);
-        if !was_active && planner.activation().is_some() {
-            activation_distance = Some(back_now - st.d_m);
-        }
-        let seen = SeenQueue {
-            back_m: back_now,
-            front_m: q.front_at(t),
-            speed_mps: q.speed_mps,
-        };
-        let drv = driver.command(t, st.d_m, st.v_mps, Some(seen));
-        let (a_cmd, v_ref) = match guidance {
-            Guidance::Advisory { v_ref } => (vehicle.speed_command(v_ref), v_ref),
-            Guidance::Driver => (drv.a_cmd, drv.v_des),
-        };
-        samples.push(Sample {
-            t_s: t,
-            d_m: st.d_m,
-            v_mps: st.v_mps,
-            a_mps2: st.a_mps2,
-            jerk_mps3: jerk,
-            v_ref_mps: v_ref,
-            phase: planner.phase(),
-            true_back_m: back_now,
-        });
-        rec.push(&MetricSample {
-            t_s: t,
-            d_m: st.d_m,
-            v_mps: st.v_mps,
-            a_mps2: st.a_mps2,
-            jerk_mps3: jerk,
-            dt_s: dt,
-            boq_m: back_now,
-            foq_m: q.front_at(t),
-            v_q_mps: q.speed_mps,
-        });
-        if st.d_m >= cfg.end_m {
+        let sample = ego.step(t, &q);
+        samples.push(sample);
+        if sample.d_m >= cfg.end_m {
             travel = Some(t);
             break;
         }
-        if k == steps {
-            break;
-        }
-        jerk = vehicle.step(a_cmd, dt);
     }
-    let activation = planner.activation();
-    let mut metrics = rec.finish(cfg.profile.name(), travel);
-    if let Some(a) = activation {
-        metrics.activation_time_s = Some(a.time_s);
-        metrics.activation_position_m = Some(a.position_m);
-        metrics.activation_speed_mps = Some(a.speed_mps);
-        metrics.activation_distance_m = activation_distance;
-    }
-    metrics.replans = planner.replans();
-    metrics.fallbacks = planner.fallbacks();
+    let (metrics, activation) = ego.finish(travel);
     SimResult {
         samples,
         metrics,
