@@ -8,16 +8,21 @@
 //! - [`model`]: the sans-IO, seeded radio model applied at each receiver.
 //! - [`pcap`]: captures of WSMs as Wireshark expects them from a DSRC radio.
 //! - [`types`]: time, node ids, positions.
+//! - [`node`]: the sans-IO node interface the runners drive.
+//! - [`wsm`]: domain message <-> link frame, and the typed drop reasons.
 
 pub mod config;
 pub mod frame;
 pub mod medium;
 pub mod model;
+pub mod node;
 pub mod pcap;
 pub mod types;
+pub mod wsm;
 
 pub use config::LinkConfig;
 pub use frame::{FrameError, LinkFrame, LinkFrameRepr};
 pub use medium::{Delivered, Medium, MediumStats};
 pub use model::{Delivery, LossReason, RadioModel};
+pub use node::Node;
 pub use types::{GeoPos, Instant, NodeId, TxMeta};

@@ -10,6 +10,7 @@
 mod bsm;
 mod common;
 mod queue;
+pub mod time;
 
 pub use bsm::*;
 pub use common::*;
