@@ -38,7 +38,7 @@ pub enum Jitter {
 /// Gilbert-Elliott bursty loss: a two-state Markov chain stepped once per
 /// frame, with a loss probability in each state.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(default, deny_unknown_fields)]
 pub struct Gilbert {
     /// P(good -> bad) per frame.
     pub p_good_bad: f64,

@@ -4,20 +4,84 @@
 //! independently at each receiver, and every transmitter-receiver pair draws
 //! from its own random stream, so the outcome of one pair never depends on
 //! the traffic of another.
+//!
+//! # Per pair
+//!
+//! When a transmitter is first heard, the pair `(tx, rx)` gets
+//! - its effective configuration: `[link]` with every matching
+//!   `[[link.pairs]]` override applied in order (see [`resolve_pair`]);
+//! - its own ChaCha8 stream: key from the seed, stream id `tx << 32 | rx`;
+//! - its own Gilbert-Elliott chain, started from its stationary distribution
+//!   (so the loss rate is stationary from the first frame);
+//! - its own in-order delivery clock (when `reorder` is off).
+//!
+//! # Per frame, in this order
+//!
+//! 0. Draw the frame's random numbers, always the same ones in the same
+//!    order whatever the frame's fate (PDR uniform, Gilbert-Elliott loss and
+//!    transition uniforms, Bernoulli uniform, jitter, then for `nakagami`
+//!    the fading gain). So a sweep changes only what it sweeps: with one
+//!    seed, the frames lost at `loss = 0.1` are also lost at `loss = 0.2`,
+//!    and a longer unit disk delivers a superset.
+//! 1. Step the Gilbert-Elliott chain: the frame takes the loss of the
+//!    current state, then the chain moves. It steps once per frame that the
+//!    transmitter sends and this receiver is asked about, whether or not an
+//!    outage or the range already lost it: the chain models the channel over
+//!    time, not over the frames that survived.
+//! 2. `ideal`: skip to 6 (no outage, range or loss).
+//! 3. Outage: sent in a `[start_s, end_s)` window of scenario time (global
+//!    and per pair) -> [`LossReason::Outage`].
+//! 4. Range (thresholds within [`DISTANCE_EPSILON_M`]): `unit-disk`
+//!    delivers iff `distance <= range_m`; `pdr-table`
+//!    beyond the table's reach is [`LossReason::OutOfRange`], otherwise lost
+//!    with probability `1 - pdr(distance)` ([`LossReason::Pdr`]);
+//!    `nakagami` beyond [`nakagami_range_m`] is out of range, otherwise the
+//!    faded power is drawn and lost below `sensitivity_dbm`
+//!    ([`LossReason::BelowSensitivity`]).
+//! 5. Gilbert-Elliott ([`LossReason::Burst`]), then Bernoulli `loss`
+//!    ([`LossReason::Random`]).
+//! 6. Latency: `tx_time + latency_ms + jitter`, rounded to the microsecond;
+//!    with `reorder = false`, made non-decreasing per pair.
+//!
+//! The received power reported with a delivery is the faded power for
+//! `nakagami` and the mean log-distance power for every other model (the
+//! pcap writer puts it in radiotap).
+
+mod dist;
 
 use std::collections::HashMap;
-use std::time::Duration;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::config::{ConfigError, LinkConfig, LinkModel};
+use crate::config::{ConfigError, Gilbert, Jitter, LinkConfig, LinkModel};
 use crate::types::{GeoPos, Instant, NodeId, TxMeta};
+
+/// Nakagami shape below [`NAKAGAMI_SWITCH_M`]: 1.5 (Veins' `NakagamiFading`
+/// and ns-3's `NakagamiPropagationLossModel` defaults, after Torrent-Moreno
+/// et al. highway measurements).
+pub const NAKAGAMI_M_NEAR: f64 = 1.5;
+/// Nakagami shape at and beyond [`NAKAGAMI_SWITCH_M`]: 0.75 (same sources),
+/// fading deeper than Rayleigh.
+pub const NAKAGAMI_M_FAR: f64 = 0.75;
+/// Distance (m) where the Nakagami shape switches.
+pub const NAKAGAMI_SWITCH_M: f64 = 80.0;
+/// The Nakagami model's reach ends where the mean power is this far (dB)
+/// below sensitivity: a frame there needs a fading gain of +30 dB, i.e.
+/// `Gamma(0.75, 1/0.75) > 1000`, of probability `Q(0.75, 750)`, about
+/// `1e-326` (below the smallest `f64`).
+pub const NAKAGAMI_MARGIN_DB: f64 = 30.0;
+
+/// Distances (m) within this of a threshold (`range_m`, a reach, the
+/// Nakagami switch) count as at it: positions are degrees, and their round
+/// trip through `f64` leaves about 1e-9 m of noise, so a receiver placed at
+/// exactly `range_m` could otherwise fall either side.
+pub const DISTANCE_EPSILON_M: f64 = 1e-6;
 
 /// Why the model dropped a frame.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum LossReason {
-    /// Beyond the unit disk (or the PDR table's last point).
+    /// Beyond the unit disk (or the PDR table's or the Nakagami model's reach).
     OutOfRange,
     /// Lost by the distance-dependent delivery ratio.
     Pdr,
@@ -52,18 +116,282 @@ pub enum Delivery {
     Deliver {
         /// Delivery time.
         at: Instant,
-        /// Modelled received power (dBm), where the model has one.
+        /// Modelled received power (dBm): faded for `nakagami`, the mean
+        /// log-distance power otherwise.
         rx_power_dbm: Option<f64>,
     },
     /// Lost.
     Drop(LossReason),
 }
 
-/// Per transmitter state at one receiver.
+impl Delivery {
+    /// The delivery time, if delivered.
+    pub fn at(&self) -> Option<Instant> {
+        match self {
+            Delivery::Deliver { at, .. } => Some(*at),
+            Delivery::Drop(_) => None,
+        }
+    }
+
+    /// Whether the frame is delivered.
+    pub fn is_delivered(&self) -> bool {
+        matches!(self, Delivery::Deliver { .. })
+    }
+
+    /// Why it was lost, if lost.
+    pub fn loss_reason(&self) -> Option<LossReason> {
+        match self {
+            Delivery::Deliver { .. } => None,
+            Delivery::Drop(r) => Some(*r),
+        }
+    }
+}
+
+/// The effective `[link]` configuration of the pair `(tx, rx)`: `config`
+/// with each `pairs` entry whose `tx` and `rx` match (a missing side matches
+/// every node) applied in order, later entries winning; outages of matching
+/// entries are added to the global ones. The result has no `pairs`.
+pub fn resolve_pair(config: &LinkConfig, tx: NodeId, rx: NodeId) -> LinkConfig {
+    let mut out = config.clone();
+    out.pairs = Vec::new();
+    for p in &config.pairs {
+        if p.tx.is_some_and(|t| t != tx.0) || p.rx.is_some_and(|r| r != rx.0) {
+            continue;
+        }
+        if let Some(v) = p.range_m {
+            out.range_m = v;
+        }
+        if let Some(v) = p.latency_ms {
+            out.latency_ms = v;
+        }
+        if let Some(v) = p.jitter_ms {
+            out.jitter_ms = v;
+        }
+        if let Some(v) = p.loss {
+            out.loss = v;
+        }
+        if let Some(g) = p.gilbert {
+            out.gilbert = Some(g);
+        }
+        out.outages.extend_from_slice(&p.outages);
+    }
+    out
+}
+
+/// Mean received power (dBm) of the log-distance model:
+/// `tx_power_dbm - (reference_loss_db + 10 n log10(d / 1 m))`, `d` clamped
+/// at 1 m.
+pub fn mean_rx_power_dbm(config: &LinkConfig, tx_power_dbm: f64, distance_m: f64) -> f64 {
+    let d = distance_m.max(1.0);
+    tx_power_dbm - (config.reference_loss_db + 10.0 * config.path_loss_exponent * d.log10())
+}
+
+/// The Nakagami shape `m` at `distance_m` (1.5 below 80 m, 0.75 from 80 m on).
+pub fn nakagami_m(distance_m: f64) -> f64 {
+    if distance_m < NAKAGAMI_SWITCH_M - DISTANCE_EPSILON_M {
+        NAKAGAMI_M_NEAR
+    } else {
+        NAKAGAMI_M_FAR
+    }
+}
+
+/// Where the Nakagami model's reach ends for a transmitter of
+/// `tx_power_dbm`: the distance at which the mean power is
+/// [`NAKAGAMI_MARGIN_DB`] below sensitivity (0 if even 1 m is that weak).
+pub fn nakagami_range_m(config: &LinkConfig, tx_power_dbm: f64) -> f64 {
+    let budget_db =
+        tx_power_dbm - config.reference_loss_db - config.sensitivity_dbm + NAKAGAMI_MARGIN_DB;
+    let d = 10f64.powf(budget_db / (10.0 * config.path_loss_exponent));
+    if d < 1.0 {
+        0.0
+    } else {
+        d
+    }
+}
+
+/// The PDR of a `[[distance_m, pdr], ...]` table at `distance_m`: the first
+/// point's value before it, linear between points, 0 beyond the last point.
+pub fn pdr_at(table: &[[f64; 2]], distance_m: f64) -> f64 {
+    let (Some(first), Some(last)) = (table.first(), table.last()) else {
+        return 0.0;
+    };
+    if distance_m <= first[0] {
+        return first[1];
+    }
+    if distance_m > last[0] + DISTANCE_EPSILON_M {
+        return 0.0;
+    }
+    for w in table.windows(2) {
+        let ([d0, p0], [d1, p1]) = (w[0], w[1]);
+        if distance_m <= d1 {
+            return p0 + (p1 - p0) * (distance_m - d0) / (d1 - d0);
+        }
+    }
+    last[1]
+}
+
+/// The reach of a PDR table: where the interpolated PDR reaches 0 for good
+/// (the point after the last point with PDR > 0, or that point itself if it
+/// is the last one); 0 if every point has PDR 0.
+pub fn pdr_range_m(table: &[[f64; 2]]) -> f64 {
+    match table.iter().rposition(|p| p[1] > 0.0) {
+        None => 0.0,
+        Some(i) => table.get(i + 1).unwrap_or(&table[i])[0],
+    }
+}
+
+/// Stationary probability of the bad state, `p_gb / (p_gb + p_bg)`.
+pub fn gilbert_bad_fraction(g: &Gilbert) -> f64 {
+    if g.p_good_bad == 0.0 {
+        0.0
+    } else {
+        g.p_good_bad / (g.p_good_bad + g.p_bad_good)
+    }
+}
+
+/// Stationary loss of a Gilbert-Elliott chain,
+/// `pi_B loss_bad + pi_G loss_good`.
+pub fn gilbert_stationary_loss(g: &Gilbert) -> f64 {
+    let pi_b = gilbert_bad_fraction(g);
+    pi_b * g.loss_bad + (1.0 - pi_b) * g.loss_good
+}
+
+/// The random numbers of one frame (step 0 of the module docs).
+#[derive(Debug, Clone, Copy)]
+struct FrameDraws {
+    pdr: f64,
+    burst: f64,
+    transition: f64,
+    loss: f64,
+    jitter_ms: f64,
+    /// Nakagami power gain (mean 1), `nakagami` only.
+    fading: f64,
+}
+
+/// State of one transmitter-receiver pair.
 #[derive(Debug)]
 struct PairState {
+    config: LinkConfig,
     rng: ChaCha8Rng,
+    /// Gilbert-Elliott state: in the bad state.
+    bad: bool,
     last_delivery: Instant,
+}
+
+impl PairState {
+    fn new(config: LinkConfig, seed: u64, tx: NodeId, rx: NodeId) -> Self {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        rng.set_stream(u64::from(tx.0) << 32 | u64::from(rx.0));
+        let start: f64 = rng.gen();
+        let bad = config
+            .gilbert
+            .is_some_and(|g| start < gilbert_bad_fraction(&g));
+        PairState {
+            config,
+            rng,
+            bad,
+            last_delivery: Instant::ZERO,
+        }
+    }
+
+    fn draw(&mut self, distance_m: f64) -> FrameDraws {
+        let rng = &mut self.rng;
+        let pdr = rng.gen();
+        let burst = rng.gen();
+        let transition = rng.gen();
+        let loss = rng.gen();
+        let scale = self.config.jitter_ms;
+        let jitter_ms = match self.config.jitter {
+            Jitter::Uniform => scale * rng.gen::<f64>(),
+            // |N(0, sd)|: for a zero-mean normal, folding at 0 and
+            // truncating at 0 (resampling negatives) give the same
+            // half-normal law, and folding uses a fixed number of draws.
+            Jitter::Normal => scale * dist::standard_normal(rng).abs(),
+            Jitter::Exponential => -scale * dist::unit_open(rng).ln(),
+        };
+        let fading = if self.config.model == LinkModel::Nakagami {
+            let m = nakagami_m(distance_m);
+            dist::gamma(rng, m) / m
+        } else {
+            1.0
+        };
+        FrameDraws {
+            pdr,
+            burst,
+            transition,
+            loss,
+            jitter_ms,
+            fading,
+        }
+    }
+
+    /// Whether the chain loses this frame; then steps it.
+    fn step_gilbert(&mut self, d: &FrameDraws) -> bool {
+        let Some(g) = self.config.gilbert else {
+            return false;
+        };
+        let lost = d.burst < if self.bad { g.loss_bad } else { g.loss_good };
+        self.bad = if self.bad {
+            d.transition >= g.p_bad_good
+        } else {
+            d.transition < g.p_good_bad
+        };
+        lost
+    }
+
+    /// Steps 3-5 of the module docs: `Err` if lost, else the power to report.
+    fn decide(
+        &self,
+        d: &FrameDraws,
+        burst: bool,
+        t_s: f64,
+        tx: &TxMeta,
+        distance: f64,
+    ) -> Result<f64, LossReason> {
+        let c = &self.config;
+        let mean_dbm = mean_rx_power_dbm(c, tx.tx_power_dbm, distance);
+        if c.model == LinkModel::Ideal {
+            return Ok(mean_dbm);
+        }
+        if c.outages.iter().any(|o| t_s >= o.start_s && t_s < o.end_s) {
+            return Err(LossReason::Outage);
+        }
+        let power_dbm = match c.model {
+            LinkModel::Ideal => mean_dbm,
+            LinkModel::UnitDisk => {
+                if distance > c.range_m + DISTANCE_EPSILON_M {
+                    return Err(LossReason::OutOfRange);
+                }
+                mean_dbm
+            }
+            LinkModel::PdrTable => {
+                if distance > pdr_range_m(&c.pdr_table) + DISTANCE_EPSILON_M {
+                    return Err(LossReason::OutOfRange);
+                }
+                if d.pdr >= pdr_at(&c.pdr_table, distance) {
+                    return Err(LossReason::Pdr);
+                }
+                mean_dbm
+            }
+            LinkModel::Nakagami => {
+                if distance > nakagami_range_m(c, tx.tx_power_dbm) + DISTANCE_EPSILON_M {
+                    return Err(LossReason::OutOfRange);
+                }
+                let faded = mean_dbm + 10.0 * d.fading.log10();
+                if faded < c.sensitivity_dbm {
+                    return Err(LossReason::BelowSensitivity);
+                }
+                faded
+            }
+        };
+        if burst {
+            return Err(LossReason::Burst);
+        }
+        if d.loss < c.loss {
+            return Err(LossReason::Random);
+        }
+        Ok(power_dbm)
+    }
 }
 
 /// The radio model of one receiver.
@@ -100,60 +428,166 @@ impl RadioModel {
         self.receiver
     }
 
-    /// Beyond this distance nothing is ever delivered (the in-memory
-    /// medium's spatial cut-off); infinite for the ideal model.
-    pub fn max_range_m(&self) -> f64 {
-        match self.config.model {
-            LinkModel::Ideal => f64::INFINITY,
-            _ => self.config.range_m,
+    /// The `[link]` configuration the model was built from.
+    pub fn config(&self) -> &LinkConfig {
+        &self.config
+    }
+
+    /// The effective configuration of the pair (`tx`, this receiver).
+    pub fn pair_config(&self, tx: NodeId) -> LinkConfig {
+        match self.pairs.get(&tx) {
+            Some(p) => p.config.clone(),
+            None => resolve_pair(&self.config, tx, self.receiver),
         }
     }
 
-    fn pair(&mut self, tx: NodeId) -> &mut PairState {
-        let (seed, rx) = (self.seed, self.receiver);
-        self.pairs.entry(tx).or_insert_with(|| {
-            let mut rng = ChaCha8Rng::seed_from_u64(seed);
-            rng.set_stream(u64::from(tx.0) << 32 | u64::from(rx.0));
-            PairState {
-                rng,
-                last_delivery: Instant::ZERO,
-            }
-        })
+    /// Beyond this distance nothing is ever delivered (the in-memory
+    /// medium's spatial cut-off), for every pair, not only this receiver's:
+    /// infinite for `ideal`; for `unit-disk` the largest `range_m` of
+    /// `[link]` and its pair overrides; for `pdr-table` [`pdr_range_m`]; for
+    /// `nakagami` [`nakagami_range_m`] at the configured `tx_power_dbm` (a
+    /// frame whose header claims more power reaches further).
+    pub fn max_range_m(&self) -> f64 {
+        let c = &self.config;
+        match c.model {
+            LinkModel::Ideal => f64::INFINITY,
+            LinkModel::UnitDisk => c
+                .pairs
+                .iter()
+                .filter_map(|p| p.range_m)
+                .fold(c.range_m, f64::max),
+            LinkModel::PdrTable => pdr_range_m(&c.pdr_table),
+            LinkModel::Nakagami => nakagami_range_m(c, c.tx_power_dbm),
+        }
     }
 
-    /// Decides the fate of `tx` at this receiver, standing at `rx_pos`.
+    /// Decides the fate of `tx` at this receiver, standing at `rx_pos`
+    /// (module docs for the order of decisions). Everything follows from the
+    /// header: `now` (when the datagram arrived) does not enter the decision,
+    /// and the delivery time is `tx.tx_time` plus the latency, which a
+    /// caller may find already past.
     pub fn deliver(&mut self, _now: Instant, tx: &TxMeta, rx_pos: &GeoPos) -> Delivery {
         let distance = tx.position.distance_m(rx_pos);
-        let t_s = tx.tx_time.saturating_since(self.epoch).as_secs_f64();
-        let config = self.config.clone();
-        if config
-            .outages
-            .iter()
-            .any(|o| t_s >= o.start_s && t_s < o.end_s)
-        {
-            return Delivery::Drop(LossReason::Outage);
-        }
-        if config.model != LinkModel::Ideal && distance > config.range_m {
-            return Delivery::Drop(LossReason::OutOfRange);
-        }
-        let pair = self.pair(tx.sender);
-        if config.model != LinkModel::Ideal && config.loss > 0.0 && pair.rng.gen_bool(config.loss) {
-            return Delivery::Drop(LossReason::Random);
-        }
-        let jitter = if config.jitter_ms > 0.0 {
-            pair.rng.gen_range(0.0..config.jitter_ms)
-        } else {
-            0.0
+        let t_s = (tx.tx_time.micros() as f64 - self.epoch.micros() as f64) / 1e6;
+        let (config, seed, rx) = (&self.config, self.seed, self.receiver);
+        let pair = self.pairs.entry(tx.sender).or_insert_with(|| {
+            PairState::new(resolve_pair(config, tx.sender, rx), seed, tx.sender, rx)
+        });
+        let draws = pair.draw(distance);
+        let burst = pair.step_gilbert(&draws);
+        let power_dbm = match pair.decide(&draws, burst, t_s, tx, distance) {
+            Ok(p) => p,
+            Err(reason) => return Delivery::Drop(reason),
         };
-        let latency = Duration::from_secs_f64((config.latency_ms + jitter) / 1000.0);
-        let mut at = tx.tx_time + latency;
-        if !config.reorder {
+        let latency_us = ((pair.config.latency_ms + draws.jitter_ms) * 1000.0).round();
+        let mut at = Instant(tx.tx_time.micros().saturating_add(latency_us as u64));
+        if !pair.config.reorder {
             at = at.max(pair.last_delivery);
             pair.last_delivery = at;
         }
         Delivery::Deliver {
             at,
-            rx_power_dbm: None,
+            rx_power_dbm: Some(power_dbm),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::PairOverride;
+
+    fn meta(sender: u32, seq: u32, t_ms: u64, position: GeoPos) -> TxMeta {
+        TxMeta {
+            sender: NodeId(sender),
+            seq,
+            tx_time: Instant::from_millis(t_ms),
+            position,
+            tx_power_dbm: 20.0,
+            channel: 172,
+        }
+    }
+
+    #[test]
+    fn pdr_table_interpolates_and_ends() {
+        let t = [[100.0, 1.0], [500.0, 0.5], [900.0, 0.0], [1000.0, 0.0]];
+        assert_eq!(pdr_at(&t, 0.0), 1.0);
+        assert_eq!(pdr_at(&t, 300.0), 0.75);
+        assert_eq!(pdr_at(&t, 700.0), 0.25);
+        assert_eq!(pdr_at(&t, 950.0), 0.0);
+        assert_eq!(pdr_at(&t, 1000.1), 0.0);
+        assert_eq!(pdr_range_m(&t), 900.0);
+        assert_eq!(pdr_range_m(&[[0.0, 1.0], [800.0, 0.4]]), 800.0);
+        assert_eq!(pdr_at(&[[0.0, 1.0], [800.0, 0.4]], 800.1), 0.0);
+        assert_eq!(pdr_range_m(&[[0.0, 0.0]]), 0.0);
+    }
+
+    #[test]
+    fn nakagami_reach_is_30_db_below_sensitivity() {
+        let c = LinkConfig::default();
+        let d = nakagami_range_m(&c, 20.0);
+        let margin = c.sensitivity_dbm - mean_rx_power_dbm(&c, 20.0, d);
+        assert!((margin - NAKAGAMI_MARGIN_DB).abs() < 1e-9, "{margin}");
+        // 20 dBm, 47.86 dB at 1 m, n = 2.2, -94 dBm: 10^(96.14 / 22) m.
+        assert!((d - 23_442.0).abs() < 1.0, "{d}");
+        let model = RadioModel::new(
+            &LinkConfig {
+                model: LinkModel::Nakagami,
+                ..LinkConfig::default()
+            },
+            1,
+            NodeId(1),
+            Instant::ZERO,
+        )
+        .unwrap();
+        assert_eq!(model.max_range_m(), d);
+    }
+
+    #[test]
+    fn max_range_covers_pair_overrides() {
+        let c = LinkConfig {
+            pairs: vec![PairOverride {
+                tx: Some(3),
+                rx: Some(4),
+                range_m: Some(2500.0),
+                ..PairOverride::default()
+            }],
+            ..LinkConfig::default()
+        };
+        let m = RadioModel::new(&c, 1, NodeId(0), Instant::ZERO).unwrap();
+        assert_eq!(m.max_range_m(), 2500.0);
+    }
+
+    #[test]
+    fn ideal_delivers_everything_with_the_mean_power() {
+        let c = LinkConfig {
+            model: LinkModel::Ideal,
+            loss: 1.0,
+            range_m: 10.0,
+            jitter_ms: 0.0,
+            ..LinkConfig::default()
+        };
+        let mut m = RadioModel::new(&c, 1, NodeId(2), Instant::ZERO).unwrap();
+        let a = GeoPos::new(40.0, -83.0);
+        let d = m.deliver(Instant::ZERO, &meta(1, 0, 0, a), &a.offset(0.0, 100.0, 0.0));
+        let Delivery::Deliver { at, rx_power_dbm } = d else {
+            panic!("{d:?}")
+        };
+        assert_eq!(at, Instant::from_millis(3));
+        // 20 - 47.86 - 22 * log10(100) = -71.86 dBm.
+        assert!((rx_power_dbm.unwrap() + 71.86).abs() < 1e-6);
+    }
+
+    #[test]
+    fn gilbert_closed_forms() {
+        let g = Gilbert {
+            p_good_bad: 0.1,
+            p_bad_good: 0.4,
+            loss_good: 0.0,
+            loss_bad: 0.5,
+        };
+        assert!((gilbert_bad_fraction(&g) - 0.2).abs() < 1e-12);
+        assert!((gilbert_stationary_loss(&g) - 0.1).abs() < 1e-12);
+        assert_eq!(gilbert_bad_fraction(&Gilbert::default()), 0.0);
     }
 }
