@@ -1,0 +1,239 @@
+//! Delivery-time error of the UDP multicast transport on loopback: for each
+//! send rate and configured latency, how much later than scheduled
+//! (`tx_time + latency`) each frame reaches the application, p50/p99/max in
+//! microseconds. The floor is a plain UDP socket pair with the same
+//! sleep-until scheduler and no link frame, model or channel.
+//!
+//! `cargo bench -p v2x-link --bench udp_latency` (about 75 s). Without
+//! `--bench` (as `cargo test --all-targets` runs it) one short combination
+//! runs as a smoke test. Like the tests, it re-executes itself inside a
+//! private network namespace (`unshare -rn`) and sends nothing outside it.
+//! `UDP_LATENCY_DEBUG=1` also prints, per run, the frames more than 3 ms
+//! late in send order (to tell a stall of the whole process from a trend).
+
+#[path = "../tests/common/netns.rs"]
+mod netns;
+
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
+use std::time::Duration;
+
+use tokio::net::UdpSocket;
+use tokio::sync::watch;
+use tokio::time::Instant as TokioInstant;
+use v2x_link::config::{LinkConfig, LinkModel};
+use v2x_link::transport::{unix_now, Counters, TransportConfig, UdpTransport};
+use v2x_link::{GeoPos, Instant, NodeId, RadioModel, TxMeta};
+
+const PAYLOAD: usize = 100;
+
+#[derive(Debug)]
+struct Stats {
+    sent: usize,
+    errors_us: Vec<i64>,
+    counters: Option<Counters>,
+}
+
+impl Stats {
+    fn pct(&self, p: usize) -> i64 {
+        let v = &self.errors_us;
+        if v.is_empty() {
+            return 0;
+        }
+        v[(v.len() * p / 100).min(v.len() - 1)]
+    }
+}
+
+fn period(rate: u32) -> Duration {
+    Duration::from_secs_f64(1.0 / f64::from(rate))
+}
+
+fn here() -> GeoPos {
+    GeoPos::new(40.0, -83.0)
+}
+
+fn node(id: u32, latency_ms: f64) -> UdpTransport {
+    let cfg = LinkConfig {
+        model: LinkModel::Ideal,
+        latency_ms,
+        jitter_ms: 0.0,
+        ..LinkConfig::default()
+    };
+    let model = RadioModel::new(&cfg, 1, NodeId(id), unix_now()).unwrap();
+    let (_, position) = watch::channel(here());
+    UdpTransport::spawn(&TransportConfig::default(), model, position).unwrap()
+}
+
+/// The transport: node 1 sends at `rate`, node 2 delivers.
+async fn transport(rate: u32, latency: Duration, run: Duration) -> Stats {
+    let n = (run.as_secs_f64() * f64::from(rate)).round() as u32;
+    let mut a = node(1, latency.as_secs_f64() * 1000.0);
+    let mut b = node(2, latency.as_secs_f64() * 1000.0);
+    let sender = tokio::spawn(async move {
+        let start = TokioInstant::now();
+        let wsm = [0x5Au8; PAYLOAD];
+        for seq in 0..n {
+            tokio::time::sleep_until(start + period(rate) * seq).await;
+            let meta = TxMeta {
+                sender: NodeId(1),
+                seq,
+                tx_time: unix_now(),
+                position: here(),
+                tx_power_dbm: 20.0,
+                channel: 172,
+            };
+            a.send(&meta, &wsm).await.unwrap();
+        }
+        a
+    });
+    let mut errors_us = Vec::with_capacity(n as usize);
+    let give_up = TokioInstant::now() + run + latency + Duration::from_secs(2);
+    while errors_us.len() < n as usize {
+        match tokio::time::timeout_at(give_up, b.recv()).await {
+            Ok(Some(d)) => errors_us.push(unix_now().micros() as i64 - d.at.micros() as i64),
+            _ => break,
+        }
+    }
+    let a = sender.await.unwrap();
+    a.close().await;
+    if std::env::var_os("UDP_LATENCY_DEBUG").is_some() {
+        let big: Vec<(usize, i64)> = errors_us
+            .iter()
+            .copied()
+            .enumerate()
+            .filter(|(_, e)| *e > 3000)
+            .collect();
+        eprintln!("late frames (index, us): {big:?}");
+    }
+    errors_us.sort_unstable();
+    Stats {
+        sent: n as usize,
+        errors_us,
+        counters: Some(b.close().await),
+    }
+}
+
+/// The floor: a unicast socket pair, 8 octets of tx_time + padding, a
+/// BinaryHeap and tokio's sleep_until; no link frame, model or channel.
+async fn floor(rate: u32, latency: Duration, run: Duration) -> Stats {
+    let n = (run.as_secs_f64() * f64::from(rate)).round() as u32;
+    let rx = UdpSocket::bind("127.0.0.1:0").await.unwrap();
+    let tx = UdpSocket::bind("127.0.0.1:0").await.unwrap();
+    tx.connect(rx.local_addr().unwrap()).await.unwrap();
+    let sender = tokio::spawn(async move {
+        let start = TokioInstant::now();
+        let mut buf = [0u8; PAYLOAD + 40];
+        for seq in 0..n {
+            tokio::time::sleep_until(start + period(rate) * seq).await;
+            buf[..8].copy_from_slice(&unix_now().micros().to_be_bytes());
+            tx.send(&buf).await.unwrap();
+        }
+    });
+    let mut heap: BinaryHeap<Reverse<u64>> = BinaryHeap::new();
+    let mut errors_us = Vec::with_capacity(n as usize);
+    let mut buf = [0u8; 2048];
+    let give_up = TokioInstant::now() + run + latency + Duration::from_secs(2);
+    let mut received = 0;
+    while errors_us.len() < n as usize && TokioInstant::now() < give_up {
+        let now = unix_now().micros();
+        while let Some(&Reverse(at)) = heap.peek() {
+            if at > now {
+                break;
+            }
+            heap.pop();
+            errors_us.push(unix_now().micros() as i64 - at as i64);
+        }
+        let wake = heap
+            .peek()
+            .map(|&Reverse(at)| TokioInstant::now() + Instant(at).saturating_since(unix_now()));
+        tokio::select! {
+            r = rx.recv(&mut buf), if received < n => {
+                let len = r.unwrap();
+                assert!(len >= 8);
+                let tx_time = u64::from_be_bytes(buf[..8].try_into().unwrap());
+                heap.push(Reverse(tx_time + latency.as_micros() as u64));
+                received += 1;
+            }
+            () = tokio::time::sleep_until(wake.unwrap_or(give_up)) => {}
+        }
+    }
+    sender.await.unwrap();
+    errors_us.sort_unstable();
+    Stats {
+        sent: n as usize,
+        errors_us,
+        counters: None,
+    }
+}
+
+fn row(rate: u32, latency: Duration, path: &str, s: &Stats) {
+    println!(
+        "| {rate} | {} | {path} | {}/{} | {} | {} | {} |",
+        latency.as_millis(),
+        s.errors_us.len(),
+        s.sent,
+        s.pct(50),
+        s.pct(99),
+        s.errors_us.last().copied().unwrap_or(0),
+    );
+}
+
+async fn bench(full: bool) {
+    let combos: Vec<(u32, u64)> = if full {
+        [0, 10, 100]
+            .into_iter()
+            .flat_map(|lat| [10, 1000, 10_000].map(move |rate| (rate, lat)))
+            .collect()
+    } else {
+        vec![(1000, 10)]
+    };
+    let mut lines = Vec::new();
+    println!(
+        "| frames/s | latency (ms) | path | delivered/sent | p50 (µs) | p99 (µs) | max (µs) |"
+    );
+    println!("|---:|---:|---|---:|---:|---:|---:|");
+    for (rate, lat) in combos {
+        let latency = Duration::from_millis(lat);
+        // At least 50 frames and 3 s per combination (5 s at 10 frames/s).
+        let run = if !full {
+            Duration::from_millis(300)
+        } else {
+            Duration::from_secs(3).max(period(rate) * 50)
+        };
+        let t = transport(rate, latency, run).await;
+        row(rate, latency, "transport", &t);
+        let f = floor(rate, latency, run).await;
+        row(rate, latency, "floor", &f);
+        if let Some(c) = t.counters {
+            lines.push(format!("{rate}/s {lat} ms: {c}"));
+        }
+        assert!(
+            t.errors_us.first().is_none_or(|&e| e >= 0),
+            "a frame was delivered before its scheduled time"
+        );
+    }
+    println!("\nreceiver counters:");
+    for l in lines {
+        println!("  {l}");
+    }
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let full = args.iter().any(|a| a == "--bench");
+    if !netns::inside() {
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        assert!(
+            netns::reexec(&args),
+            "the udp_latency bench failed inside its private network namespace"
+        );
+        return;
+    }
+    netns::assert_private();
+    tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .unwrap()
+        .block_on(bench(full));
+}

@@ -1,0 +1,462 @@
+//! The UDP multicast transport between emulator processes (DESIGN.md
+//! section 4): every process joins one IPv4 multicast group, every process
+//! receives every datagram, and the **receiver** applies its radio model and
+//! delivers at `tx_time + latency`.
+//!
+//! - [`receiver`]: the sans-IO core (parse, model, schedule), unit-tested
+//!   without sockets.
+//! - [`GroupSocket`]: the socket, set up with socket2.
+//! - [`UdpSender`]: builds link frames and sends them to the group.
+//! - [`run_receiver`]: the thin tokio driver around [`Receiver`]; socket,
+//!   position, output and shutdown come from the caller (as in mini-redis).
+//! - [`UdpTransport`]: all of it spawned on the current runtime.
+//!
+//! **Clock.** On the wire `tx_time` is microseconds since the Unix epoch,
+//! so that processes agree on it; the driver reads "now" with
+//! [`unix_now`] (the system clock) and nothing else here reads a clock.
+//! Delivery waits on tokio's timer, which has millisecond granularity: expect
+//! deliveries up to about a millisecond after `at` (see the `udp_latency`
+//! bench for measured figures).
+//!
+//! **Socket.** `SO_REUSEADDR` + `SO_REUSEPORT`, so several processes on one
+//! host share the group and port (Linux hands every multicast datagram to
+//! every socket bound to it), bound to `group:port` on Unix (so unicast to
+//! the port and other groups on the same port are not received; elsewhere
+//! `0.0.0.0:port`), joined on `iface`, multicast out through `iface`, TTL 1,
+//! loop on (other processes on the same host must hear us; our own frames
+//! come back too and are ignored by sender id). The group is left when the
+//! last handle to the socket is dropped.
+
+pub mod receiver;
+
+use std::future::Future;
+use std::io;
+use std::net::{Ipv4Addr, SocketAddr, SocketAddrV4};
+use std::sync::{Arc, Mutex, MutexGuard};
+use std::time::{SystemTime, UNIX_EPOCH};
+
+use bytes::Bytes;
+use socket2::{Domain, Protocol, Socket, Type};
+use tokio::net::UdpSocket;
+use tokio::sync::{mpsc, oneshot, watch};
+use tokio::task::JoinHandle;
+
+use crate::frame::{LinkFrameRepr, MAX_DATAGRAM};
+use crate::model::RadioModel;
+use crate::types::{GeoPos, Instant, TxMeta};
+
+pub use receiver::{Delivered, DropReason, Handled, Receiver, RxCounters};
+
+/// Default group: in 239.255.0.0/16, the IPv4 organization-local scope
+/// (RFC 2365), which routers are configured not to forward beyond a site.
+pub const DEFAULT_GROUP: Ipv4Addr = Ipv4Addr::new(239, 255, 0, 42);
+/// Default UDP port (an arbitrary registered-range port).
+pub const DEFAULT_PORT: u16 = 47347;
+/// Receive buffer: one more than the largest UDP payload over IPv4
+/// (65,535), so that a longer datagram shows up as longer than
+/// [`MAX_DATAGRAM`] (counted as `link_oversize`) instead of being
+/// silently cut to a valid-looking frame.
+pub const RECV_BUFFER: usize = 65_536;
+
+/// Datagrams read in one go after a wake-up before deliveries are checked
+/// again.
+const RECV_BATCH: usize = 64;
+
+/// The current time on the wire clock: microseconds since the Unix epoch.
+pub fn unix_now() -> Instant {
+    let since = SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .unwrap_or_default();
+    Instant(since.as_micros().min(u128::from(u64::MAX)) as u64)
+}
+
+/// Where and how the transport talks (the CLIs' `--group`, `--iface`,
+/// `--port`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct TransportConfig {
+    /// Multicast group; [`DEFAULT_GROUP`].
+    pub group: Ipv4Addr,
+    /// UDP port; [`DEFAULT_PORT`].
+    pub port: u16,
+    /// Interface address to join and send on; 127.0.0.1, so that by default
+    /// nothing leaves the host.
+    pub iface: Ipv4Addr,
+    /// Multicast TTL; 1 (never routed).
+    pub ttl: u32,
+    /// Multicast loop; on, so processes on the same host hear each other.
+    pub loopback: bool,
+    /// Frames held for their delivery time at most; beyond, new arrivals are
+    /// dropped as `queue_full`. 65,536 holds 10,000 frames/s at 6.5 s of
+    /// latency.
+    pub max_pending: usize,
+    /// Capacity of the delivery channel of [`UdpTransport`]; when the
+    /// caller falls behind, due frames are dropped as `output_full`.
+    pub output_capacity: usize,
+    /// `SO_RCVBUF` asked for (the kernel caps it at `net.core.rmem_max`).
+    pub socket_recv_buffer: usize,
+}
+
+impl Default for TransportConfig {
+    fn default() -> Self {
+        TransportConfig {
+            group: DEFAULT_GROUP,
+            port: DEFAULT_PORT,
+            iface: Ipv4Addr::LOCALHOST,
+            ttl: 1,
+            loopback: true,
+            max_pending: 65_536,
+            output_capacity: 4096,
+            socket_recv_buffer: 4 << 20,
+        }
+    }
+}
+
+/// The transport's counters: the send side and the [`RxCounters`].
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Counters {
+    /// Frames sent.
+    pub sent: u64,
+    /// Frames that could not be sent (oversize or a socket error).
+    pub send_errors: u64,
+    /// The receiving side.
+    pub rx: RxCounters,
+}
+
+impl std::fmt::Display for Counters {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "sent={} send_errors={} {}",
+            self.sent, self.send_errors, self.rx
+        )
+    }
+}
+
+/// Counters shared by the sender and the driver, readable at any time.
+#[derive(Debug, Clone, Default)]
+pub struct SharedCounters(Arc<Mutex<Counters>>);
+
+impl SharedCounters {
+    /// A copy of the counters now.
+    pub fn snapshot(&self) -> Counters {
+        self.lock().clone()
+    }
+
+    fn lock(&self) -> MutexGuard<'_, Counters> {
+        // Counters stay meaningful even if a holder panicked.
+        self.0.lock().unwrap_or_else(|e| e.into_inner())
+    }
+}
+
+/// A UDP socket joined to the group. Leaves the group when dropped.
+#[derive(Debug)]
+pub struct GroupSocket {
+    socket: UdpSocket,
+    group: Ipv4Addr,
+    iface: Ipv4Addr,
+    dest: SocketAddr,
+}
+
+impl GroupSocket {
+    /// Opens, configures and joins (see the module docs). Must be called
+    /// within a tokio runtime.
+    pub fn bind(config: &TransportConfig) -> io::Result<Self> {
+        if !config.group.is_multicast() {
+            return Err(io::Error::new(
+                io::ErrorKind::InvalidInput,
+                format!("{} is not an IPv4 multicast group", config.group),
+            ));
+        }
+        let socket = Socket::new(Domain::IPV4, Type::DGRAM, Some(Protocol::UDP))?;
+        socket.set_reuse_address(true)?;
+        #[cfg(unix)]
+        socket.set_reuse_port(true)?;
+        // Best effort: the kernel caps it silently.
+        let _ = socket.set_recv_buffer_size(config.socket_recv_buffer);
+        let bind_ip = if cfg!(unix) {
+            config.group
+        } else {
+            Ipv4Addr::UNSPECIFIED
+        };
+        socket.bind(&SocketAddrV4::new(bind_ip, config.port).into())?;
+        socket.join_multicast_v4(&config.group, &config.iface)?;
+        socket.set_multicast_if_v4(&config.iface)?;
+        socket.set_multicast_loop_v4(config.loopback)?;
+        socket.set_multicast_ttl_v4(config.ttl)?;
+        socket.set_nonblocking(true)?;
+        let socket = UdpSocket::from_std(socket.into())?;
+        tracing::debug!(group = %config.group, port = config.port, iface = %config.iface, "joined multicast group");
+        Ok(GroupSocket {
+            socket,
+            group: config.group,
+            iface: config.iface,
+            dest: SocketAddrV4::new(config.group, config.port).into(),
+        })
+    }
+
+    /// The tokio socket.
+    pub fn socket(&self) -> &UdpSocket {
+        &self.socket
+    }
+
+    /// Where frames are sent: `group:port`.
+    pub fn dest(&self) -> SocketAddr {
+        self.dest
+    }
+}
+
+impl Drop for GroupSocket {
+    fn drop(&mut self) {
+        // Closing the socket leaves too; this says so explicitly.
+        if let Err(e) = self.socket.leave_multicast_v4(self.group, self.iface) {
+            tracing::debug!(group = %self.group, error = %e, "leaving multicast group");
+        }
+    }
+}
+
+/// Sends link frames to the group.
+#[derive(Debug)]
+pub struct UdpSender {
+    socket: Arc<GroupSocket>,
+    buf: Vec<u8>,
+    counters: SharedCounters,
+}
+
+impl UdpSender {
+    /// A sender on `socket`, counting into `counters`.
+    pub fn new(socket: Arc<GroupSocket>, counters: SharedCounters) -> Self {
+        UdpSender {
+            socket,
+            buf: Vec::with_capacity(2048),
+            counters,
+        }
+    }
+
+    /// Builds the link frame of `meta` and `wsm` and sends it to the group.
+    /// `meta.tx_time` must be on the wire clock ([`unix_now`], or the
+    /// scenario's clock mapped onto it).
+    pub async fn send(&mut self, meta: &TxMeta, wsm: &[u8]) -> io::Result<()> {
+        self.buf.clear();
+        LinkFrameRepr { meta: *meta }.emit(wsm, &mut self.buf);
+        let result = if self.buf.len() > MAX_DATAGRAM {
+            Err(io::Error::new(
+                io::ErrorKind::InvalidInput,
+                format!(
+                    "link frame of {} octets exceeds {MAX_DATAGRAM}",
+                    self.buf.len()
+                ),
+            ))
+        } else {
+            self.socket
+                .socket
+                .send_to(&self.buf, self.socket.dest)
+                .await
+                .map(drop)
+        };
+        let mut c = self.counters.lock();
+        match &result {
+            Ok(()) => c.sent += 1,
+            Err(e) => {
+                c.send_errors += 1;
+                tracing::warn!(seq = meta.seq, error = %e, "link frame not sent");
+            }
+        }
+        result
+    }
+}
+
+/// Converts a wire-clock time to a tokio deadline.
+fn deadline(at: Instant) -> tokio::time::Instant {
+    tokio::time::Instant::now() + at.saturating_since(unix_now())
+}
+
+/// Hands every due frame to `out`; false when `out` is closed.
+fn deliver_due(core: &mut Receiver, out: &mpsc::Sender<Delivered>) -> bool {
+    let now = unix_now();
+    while core.poll_timeout().is_some_and(|at| at <= now) {
+        match out.try_reserve() {
+            Ok(permit) => {
+                if let Some(frame) = core.poll_delivery(now) {
+                    permit.send(frame);
+                }
+            }
+            Err(mpsc::error::TrySendError::Full(())) => {
+                core.reject_due(now, DropReason::OutputFull);
+            }
+            Err(mpsc::error::TrySendError::Closed(())) => return false,
+        }
+    }
+    true
+}
+
+fn handle(
+    core: &mut Receiver,
+    position: &watch::Receiver<GeoPos>,
+    datagram: &[u8],
+    from: SocketAddr,
+) {
+    let rx_pos = *position.borrow();
+    let now = unix_now();
+    match core.handle_datagram(now, &rx_pos, Bytes::copy_from_slice(datagram)) {
+        Ok(_) => {}
+        Err(reason @ DropReason::Frame(_)) => {
+            tracing::debug!(%from, len = datagram.len(), reason = reason.kind(), "dropped datagram");
+        }
+        Err(reason) => {
+            tracing::trace!(%from, reason = reason.kind(), "dropped frame");
+        }
+    }
+}
+
+/// The receive loop: reads datagrams from `socket` into `core`, with this
+/// node's position read from `position` at each arrival, and sends each
+/// frame to `out` at its delivery time, in delivery-time order. Mirrors the
+/// receive counters into `counters` as it goes. Returns when `shutdown`
+/// completes or `out` is closed, counting frames still pending as
+/// `shutdown_pending`, with the final counters.
+pub async fn run_receiver(
+    socket: Arc<GroupSocket>,
+    mut core: Receiver,
+    position: watch::Receiver<GeoPos>,
+    out: mpsc::Sender<Delivered>,
+    counters: SharedCounters,
+    shutdown: impl Future<Output = ()>,
+) -> Counters {
+    let mut buf = vec![0u8; RECV_BUFFER];
+    tokio::pin!(shutdown);
+    let sleep = tokio::time::sleep(std::time::Duration::from_secs(3600));
+    tokio::pin!(sleep);
+    loop {
+        if !deliver_due(&mut core, &out) {
+            break;
+        }
+        counters.lock().rx.clone_from(core.counters());
+        let wake = core.poll_timeout();
+        if let Some(at) = wake {
+            sleep.as_mut().reset(deadline(at));
+        }
+        tokio::select! {
+            biased;
+            () = &mut shutdown => break,
+            r = socket.socket.recv_from(&mut buf) => {
+                match r {
+                    Ok((n, from)) => handle(&mut core, &position, &buf[..n], from),
+                    Err(e) => {
+                        core.count_recv_error();
+                        tracing::warn!(error = %e, "multicast receive");
+                        continue;
+                    }
+                }
+                for _ in 1..RECV_BATCH {
+                    match socket.socket.try_recv_from(&mut buf) {
+                        Ok((n, from)) => handle(&mut core, &position, &buf[..n], from),
+                        Err(e) if e.kind() == io::ErrorKind::WouldBlock => break,
+                        Err(e) => {
+                            core.count_recv_error();
+                            tracing::warn!(error = %e, "multicast receive");
+                            break;
+                        }
+                    }
+                }
+            }
+            () = &mut sleep, if wake.is_some() => {}
+        }
+    }
+    let abandoned = core.abandon_pending();
+    let mut c = counters.lock();
+    c.rx.clone_from(core.counters());
+    tracing::info!(node = core.node().0, abandoned, counters = %c, "link receiver stopped");
+    c.clone()
+}
+
+/// A node's transport, spawned on the current tokio runtime: a sender, the
+/// receive loop as a task, its deliveries as a channel.
+#[derive(Debug)]
+pub struct UdpTransport {
+    sender: UdpSender,
+    deliveries: mpsc::Receiver<Delivered>,
+    counters: SharedCounters,
+    shutdown: oneshot::Sender<()>,
+    task: JoinHandle<Counters>,
+}
+
+impl UdpTransport {
+    /// Joins the group and starts receiving for the node of `model`, whose
+    /// position is read from `position` at every arrival (the caller keeps
+    /// the `watch::Sender` and updates it as the node moves).
+    pub fn spawn(
+        config: &TransportConfig,
+        model: RadioModel,
+        position: watch::Receiver<GeoPos>,
+    ) -> io::Result<Self> {
+        let socket = Arc::new(GroupSocket::bind(config)?);
+        let counters = SharedCounters::default();
+        let (out, deliveries) = mpsc::channel(config.output_capacity.max(1));
+        let (shutdown, stop) = oneshot::channel::<()>();
+        let core = Receiver::new(model, config.max_pending);
+        let task = tokio::spawn(run_receiver(
+            Arc::clone(&socket),
+            core,
+            position,
+            out,
+            counters.clone(),
+            async {
+                let _ = stop.await;
+            },
+        ));
+        Ok(UdpTransport {
+            sender: UdpSender::new(socket, counters.clone()),
+            deliveries,
+            counters,
+            shutdown,
+            task,
+        })
+    }
+
+    /// Sends a frame; see [`UdpSender::send`].
+    pub async fn send(&mut self, meta: &TxMeta, wsm: &[u8]) -> io::Result<()> {
+        self.sender.send(meta, wsm).await
+    }
+
+    /// The next delivered frame (`None` once the receive loop has stopped
+    /// and everything delivered was taken).
+    pub async fn recv(&mut self) -> Option<Delivered> {
+        self.deliveries.recv().await
+    }
+
+    /// A delivered frame if one is waiting.
+    pub fn try_recv(&mut self) -> Option<Delivered> {
+        self.deliveries.try_recv().ok()
+    }
+
+    /// The counters now.
+    pub fn counters(&self) -> Counters {
+        self.counters.snapshot()
+    }
+
+    /// A handle to the counters, readable from elsewhere.
+    pub fn shared_counters(&self) -> SharedCounters {
+        self.counters.clone()
+    }
+
+    /// Stops the receive loop, leaves the group and returns the final
+    /// counters (frames still pending are counted as `shutdown_pending`,
+    /// frames delivered but not taken are discarded with the channel).
+    pub async fn close(self) -> Counters {
+        let _ = self.shutdown.send(());
+        let counters = self.counters.clone();
+        match self.task.await {
+            Ok(c) => {
+                let mut c = c;
+                // The sender may have counted after the loop's last copy.
+                c.sent = counters.snapshot().sent;
+                c.send_errors = counters.snapshot().send_errors;
+                c
+            }
+            Err(e) => {
+                tracing::error!(error = %e, "link receiver task failed");
+                counters.snapshot()
+            }
+        }
+    }
+}

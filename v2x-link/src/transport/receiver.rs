@@ -1,0 +1,546 @@
+//! The receiving side of the UDP transport, sans-IO: parse a datagram, apply
+//! this node's [`RadioModel`], hold the frame until its delivery time, hand
+//! it out in delivery-time order. No socket and no clock: the tokio driver in
+//! [`super`] (and the unit tests below) pass `now` in, as quinn-proto does.
+//!
+//! Every datagram handed to [`Receiver::handle_datagram`] ends in exactly one
+//! bucket, so at any time
+//! `received == own + delivered + dropped_total() + pending`.
+
+use std::cmp::Ordering;
+use std::collections::{BTreeMap, BinaryHeap};
+use std::fmt;
+use std::time::Duration;
+
+use bytes::Bytes;
+
+use crate::frame::{FrameError, LinkFrame};
+use crate::model::{Delivery, LossReason, RadioModel};
+use crate::types::{GeoPos, Instant, NodeId, TxMeta};
+
+/// A frame the link delivers to the node above it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Delivered {
+    /// The link frame header.
+    pub meta: TxMeta,
+    /// The WSM (a zero-copy slice of the received datagram).
+    pub wsm: Bytes,
+    /// Scheduled delivery time: `tx_time` plus the modelled latency.
+    pub at: Instant,
+    /// Modelled received power, where the model has one.
+    pub rx_power_dbm: Option<f64>,
+    /// When the datagram came off the socket.
+    pub received_at: Instant,
+}
+
+impl Delivered {
+    /// How much later than its scheduled time the datagram arrived (zero
+    /// when it arrived in time and was held until `at`).
+    pub fn late_by(&self) -> Duration {
+        self.received_at.saturating_since(self.at)
+    }
+}
+
+/// Why a received datagram was not delivered.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum DropReason {
+    /// Not a link frame this code understands.
+    #[error("malformed link frame: {0}")]
+    Frame(#[from] FrameError),
+    /// Lost by the radio model (range, loss, outage, ...).
+    #[error("lost by the radio model: {}", .0.kind())]
+    Model(LossReason),
+    /// The pending-delivery queue was full: the new arrival is dropped
+    /// (tail drop, as a full transmit queue does).
+    #[error("pending-delivery queue full")]
+    QueueFull,
+    /// Due, but the caller's output channel was full: the due frame is
+    /// dropped, what the channel holds is kept.
+    #[error("output channel full")]
+    OutputFull,
+    /// Still pending when the transport shut down.
+    #[error("pending at shutdown")]
+    Shutdown,
+}
+
+impl DropReason {
+    /// A short, stable name for counters: [`FrameError::kind`] and
+    /// [`LossReason::kind`] for those, else `queue_full`, `output_full`,
+    /// `shutdown_pending`.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            DropReason::Frame(e) => e.kind(),
+            DropReason::Model(r) => r.kind(),
+            DropReason::QueueFull => "queue_full",
+            DropReason::OutputFull => "output_full",
+            DropReason::Shutdown => "shutdown_pending",
+        }
+    }
+}
+
+/// What [`Receiver::handle_datagram`] did with an accepted datagram.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Handled {
+    /// Held for delivery at `at`.
+    Scheduled {
+        /// Delivery time.
+        at: Instant,
+    },
+    /// This node's own frame, back through multicast loop: ignored.
+    Own,
+}
+
+/// Counters of the receiving side.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct RxCounters {
+    /// Datagrams read from the socket (own and malformed ones included).
+    pub received: u64,
+    /// Own frames ignored.
+    pub own: u64,
+    /// Frames handed to the caller.
+    pub delivered: u64,
+    /// Of `delivered`, those that arrived after their delivery time (and
+    /// so were delivered at once).
+    pub late: u64,
+    /// The largest lateness seen, microseconds.
+    pub max_late_us: u64,
+    /// Socket read errors (not datagrams: nothing was read).
+    pub recv_errors: u64,
+    /// Dropped datagrams by [`DropReason::kind`].
+    pub dropped: BTreeMap<&'static str, u64>,
+}
+
+impl RxCounters {
+    /// All drops, whatever the reason.
+    pub fn dropped_total(&self) -> u64 {
+        self.dropped.values().sum()
+    }
+
+    /// Drops of one kind (0 when none).
+    pub fn dropped(&self, kind: &str) -> u64 {
+        self.dropped.get(kind).copied().unwrap_or(0)
+    }
+
+    fn count_drop(&mut self, reason: DropReason) {
+        *self.dropped.entry(reason.kind()).or_insert(0) += 1;
+    }
+}
+
+impl fmt::Display for RxCounters {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "received={} own={} delivered={} late={} max_late_us={} recv_errors={} dropped={}",
+            self.received,
+            self.own,
+            self.delivered,
+            self.late,
+            self.max_late_us,
+            self.recv_errors,
+            self.dropped_total()
+        )?;
+        if !self.dropped.is_empty() {
+            let reasons: Vec<String> = self
+                .dropped
+                .iter()
+                .map(|(k, v)| format!("{k}={v}"))
+                .collect();
+            write!(f, " ({})", reasons.join(" "))?;
+        }
+        Ok(())
+    }
+}
+
+/// A frame waiting for its delivery time; ordered by `(at, arrival)` so that
+/// frames due at the same time leave in arrival order.
+#[derive(Debug)]
+struct Pending {
+    order: u64,
+    frame: Delivered,
+}
+
+impl PartialEq for Pending {
+    fn eq(&self, other: &Self) -> bool {
+        self.cmp(other) == Ordering::Equal
+    }
+}
+impl Eq for Pending {}
+impl PartialOrd for Pending {
+    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
+        Some(self.cmp(other))
+    }
+}
+impl Ord for Pending {
+    // Reversed: BinaryHeap is a max-heap, the earliest must come out first.
+    fn cmp(&self, other: &Self) -> Ordering {
+        (other.frame.at, other.order).cmp(&(self.frame.at, self.order))
+    }
+}
+
+/// The receiving side of one node: its radio model and the frames waiting
+/// for their delivery time.
+#[derive(Debug)]
+pub struct Receiver {
+    model: RadioModel,
+    pending: BinaryHeap<Pending>,
+    max_pending: usize,
+    next_order: u64,
+    counters: RxCounters,
+}
+
+impl Receiver {
+    /// A receiver for the node the model belongs to
+    /// ([`RadioModel::receiver`]), holding at most `max_pending` frames.
+    pub fn new(model: RadioModel, max_pending: usize) -> Self {
+        Receiver {
+            model,
+            pending: BinaryHeap::new(),
+            max_pending,
+            next_order: 0,
+            counters: RxCounters::default(),
+        }
+    }
+
+    /// This node.
+    pub fn node(&self) -> NodeId {
+        self.model.receiver()
+    }
+
+    /// Call for every datagram read from the socket, with the time it was
+    /// read and this node's position then. Own frames are ignored; others
+    /// go through the radio model and are held until their delivery time.
+    pub fn handle_datagram(
+        &mut self,
+        now: Instant,
+        rx_pos: &GeoPos,
+        datagram: Bytes,
+    ) -> Result<Handled, DropReason> {
+        self.counters.received += 1;
+        let result = self.accept(now, rx_pos, datagram);
+        if let Err(reason) = result {
+            self.counters.count_drop(reason);
+        }
+        result
+    }
+
+    fn accept(
+        &mut self,
+        now: Instant,
+        rx_pos: &GeoPos,
+        datagram: Bytes,
+    ) -> Result<Handled, DropReason> {
+        let frame = LinkFrame::new_checked(&datagram[..])?;
+        let meta = frame.meta();
+        let header_len = frame.header_len();
+        if meta.sender == self.node() {
+            self.counters.own += 1;
+            return Ok(Handled::Own);
+        }
+        let (at, rx_power_dbm) = match self.model.deliver(now, &meta, rx_pos) {
+            Delivery::Drop(reason) => return Err(DropReason::Model(reason)),
+            Delivery::Deliver { at, rx_power_dbm } => (at, rx_power_dbm),
+        };
+        if self.pending.len() >= self.max_pending {
+            return Err(DropReason::QueueFull);
+        }
+        let order = self.next_order;
+        self.next_order += 1;
+        self.pending.push(Pending {
+            order,
+            frame: Delivered {
+                meta,
+                wsm: datagram.slice(header_len..),
+                at,
+                rx_power_dbm,
+                received_at: now,
+            },
+        });
+        Ok(Handled::Scheduled { at })
+    }
+
+    /// When the next frame is due, if any: sleep until then, then call
+    /// [`Receiver::poll_delivery`]. Can be in the past (a late frame).
+    #[must_use]
+    pub fn poll_timeout(&self) -> Option<Instant> {
+        self.pending.peek().map(|p| p.frame.at)
+    }
+
+    /// The next frame due at `now`, earliest first; call until `None`.
+    #[must_use]
+    pub fn poll_delivery(&mut self, now: Instant) -> Option<Delivered> {
+        let frame = self.pop_due(now)?;
+        self.counters.delivered += 1;
+        if frame.received_at > frame.at {
+            self.counters.late += 1;
+            let late = frame.received_at.micros() - frame.at.micros();
+            self.counters.max_late_us = self.counters.max_late_us.max(late);
+        }
+        Some(frame)
+    }
+
+    /// Drops the next frame due at `now` for `reason` (e.g. the caller's
+    /// output is full); false when none is due.
+    pub fn reject_due(&mut self, now: Instant, reason: DropReason) -> bool {
+        let due = self.pop_due(now).is_some();
+        if due {
+            self.counters.count_drop(reason);
+        }
+        due
+    }
+
+    /// Drops every pending frame as [`DropReason::Shutdown`]; returns how
+    /// many.
+    pub fn abandon_pending(&mut self) -> usize {
+        let n = self.pending.len();
+        for _ in 0..n {
+            self.counters.count_drop(DropReason::Shutdown);
+        }
+        self.pending.clear();
+        n
+    }
+
+    fn pop_due(&mut self, now: Instant) -> Option<Delivered> {
+        if self.pending.peek()?.frame.at > now {
+            return None;
+        }
+        self.pending.pop().map(|p| p.frame)
+    }
+
+    /// Frames waiting for their delivery time.
+    pub fn pending(&self) -> usize {
+        self.pending.len()
+    }
+
+    /// Counters so far.
+    pub fn counters(&self) -> &RxCounters {
+        &self.counters
+    }
+
+    /// Counts a socket read error (the driver calls it).
+    pub fn count_recv_error(&mut self) {
+        self.counters.recv_errors += 1;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::{LinkConfig, LinkModel};
+    use crate::frame::{LinkFrameRepr, MAX_DATAGRAM};
+
+    const ME: NodeId = NodeId(2);
+    const T0: Instant = Instant(1_700_000_000_000_000);
+
+    fn pos() -> GeoPos {
+        GeoPos::new(40.0, -83.0)
+    }
+
+    fn config(latency_ms: f64) -> LinkConfig {
+        LinkConfig {
+            latency_ms,
+            jitter_ms: 0.0,
+            ..LinkConfig::default()
+        }
+    }
+
+    fn receiver(config: &LinkConfig, max_pending: usize) -> Receiver {
+        Receiver::new(RadioModel::new(config, 7, ME, T0).unwrap(), max_pending)
+    }
+
+    fn meta(sender: u32, seq: u32, tx_time: Instant) -> TxMeta {
+        TxMeta {
+            sender: NodeId(sender),
+            seq,
+            tx_time,
+            position: pos(),
+            tx_power_dbm: 20.0,
+            channel: 172,
+        }
+    }
+
+    fn datagram(m: TxMeta, wsm: &[u8]) -> Bytes {
+        let mut out = Vec::new();
+        LinkFrameRepr { meta: m }.emit(wsm, &mut out);
+        out.into()
+    }
+
+    fn check_invariant(r: &Receiver) {
+        let c = r.counters();
+        assert_eq!(
+            c.received,
+            c.own + c.delivered + c.dropped_total() + r.pending() as u64,
+            "{c}"
+        );
+    }
+
+    #[test]
+    fn holds_until_tx_time_plus_latency() {
+        let mut r = receiver(&config(50.0), 16);
+        let m = meta(1, 0, T0);
+        let now = T0 + Duration::from_millis(1);
+        let handled = r.handle_datagram(now, &pos(), datagram(m, b"wsm"));
+        let at = T0 + Duration::from_millis(50);
+        assert_eq!(handled, Ok(Handled::Scheduled { at }));
+        assert_eq!(r.poll_timeout(), Some(at));
+        assert_eq!(r.poll_delivery(at - Duration::from_micros(1)), None);
+        let d = r.poll_delivery(at).unwrap();
+        assert_eq!(d.meta, m);
+        assert_eq!(&d.wsm[..], b"wsm");
+        assert_eq!(
+            (d.at, d.received_at, d.late_by()),
+            (at, now, Duration::ZERO)
+        );
+        assert_eq!(r.poll_delivery(at), None);
+        assert_eq!(r.poll_timeout(), None);
+        assert_eq!((r.counters().delivered, r.counters().late), (1, 0));
+        check_invariant(&r);
+    }
+
+    #[test]
+    fn delivers_in_delivery_time_order() {
+        let mut r = receiver(&config(10.0), 16);
+        let now = T0 + Duration::from_millis(1);
+        // Two senders whose frames arrive out of transmit-time order, and
+        // two frames due at the same time, which keep their arrival order.
+        for (sender, seq, tx_ms) in [(1, 0, 5), (3, 0, 0), (1, 1, 8), (3, 1, 8)] {
+            let m = meta(sender, seq, T0 + Duration::from_millis(tx_ms));
+            r.handle_datagram(now, &pos(), datagram(m, &[])).unwrap();
+        }
+        let order: Vec<(u32, u32)> =
+            std::iter::from_fn(|| r.poll_delivery(T0 + Duration::from_secs(1)))
+                .map(|d| (d.meta.sender.0, d.meta.seq))
+                .collect();
+        assert_eq!(order, [(3, 0), (1, 0), (1, 1), (3, 1)]);
+        check_invariant(&r);
+    }
+
+    #[test]
+    fn own_frames_are_ignored_not_dropped() {
+        let mut r = receiver(&config(0.0), 16);
+        let handled = r.handle_datagram(T0, &pos(), datagram(meta(ME.0, 0, T0), b"x"));
+        assert_eq!(handled, Ok(Handled::Own));
+        assert_eq!(r.poll_delivery(T0 + Duration::from_secs(1)), None);
+        assert_eq!((r.counters().own, r.counters().dropped_total()), (1, 0));
+        check_invariant(&r);
+    }
+
+    #[test]
+    fn malformed_datagrams_are_counted_by_kind() {
+        let mut r = receiver(&config(0.0), 16);
+        let good = datagram(meta(1, 0, T0), b"x");
+        let mut version = good.to_vec();
+        version[4] = 9;
+        let mut header_len = good.to_vec();
+        header_len[5] = 3;
+        let cases: [(Bytes, &str); 6] = [
+            (Bytes::new(), "link_truncated"),
+            (good.slice(..30), "link_truncated"),
+            (
+                Bytes::from_static(b"GET / HTTP/1.1\r\n\r\n"),
+                "link_bad_magic",
+            ),
+            (version.into(), "link_version"),
+            (header_len.into(), "link_header_length"),
+            (vec![0u8; MAX_DATAGRAM + 29].into(), "link_oversize"),
+        ];
+        for (bytes, kind) in cases {
+            let err = r.handle_datagram(T0, &pos(), bytes).unwrap_err();
+            assert_eq!(err.kind(), kind);
+            assert!(matches!(err, DropReason::Frame(_)));
+        }
+        // A good frame after them still goes through.
+        assert!(r.handle_datagram(T0, &pos(), good).is_ok());
+        assert!(r.poll_delivery(T0).is_some());
+        let c = r.counters();
+        assert_eq!(c.dropped("link_truncated"), 2);
+        assert_eq!(c.dropped("link_bad_magic"), 1);
+        assert_eq!(c.dropped("link_version"), 1);
+        assert_eq!(c.dropped("link_header_length"), 1);
+        assert_eq!(c.dropped("link_oversize"), 1);
+        assert_eq!((c.received, c.delivered), (7, 1));
+        check_invariant(&r);
+    }
+
+    #[test]
+    fn model_losses_are_counted_by_reason() {
+        let cfg = LinkConfig {
+            model: LinkModel::UnitDisk,
+            range_m: 100.0,
+            ..config(0.0)
+        };
+        let mut r = receiver(&cfg, 16);
+        let mut far = meta(1, 0, T0);
+        far.position = pos().offset(500.0, 0.0, 0.0);
+        let err = r
+            .handle_datagram(T0, &pos(), datagram(far, b""))
+            .unwrap_err();
+        assert_eq!(err, DropReason::Model(LossReason::OutOfRange));
+        // The receiver's own position counts: moved next to the sender, the
+        // same frame is delivered.
+        let near = far.position.offset(10.0, 0.0, 0.0);
+        assert!(r.handle_datagram(T0, &near, datagram(far, b"")).is_ok());
+        assert_eq!(r.counters().dropped("out_of_range"), 1);
+        check_invariant(&r);
+    }
+
+    #[test]
+    fn late_frames_go_at_once_and_are_recorded() {
+        let mut r = receiver(&config(10.0), 16);
+        let arrival = T0 + Duration::from_millis(25);
+        let handled = r.handle_datagram(arrival, &pos(), datagram(meta(1, 0, T0), b""));
+        assert_eq!(
+            handled,
+            Ok(Handled::Scheduled {
+                at: T0 + Duration::from_millis(10)
+            })
+        );
+        assert!(r.poll_timeout().unwrap() < arrival);
+        let d = r.poll_delivery(arrival).unwrap();
+        assert_eq!(d.late_by(), Duration::from_millis(15));
+        assert_eq!((r.counters().late, r.counters().max_late_us), (1, 15_000));
+        check_invariant(&r);
+    }
+
+    #[test]
+    fn bounded_queue_tail_drops_and_counts() {
+        let mut r = receiver(&config(100.0), 2);
+        for seq in 0..3 {
+            let res = r.handle_datagram(T0, &pos(), datagram(meta(1, seq, T0), b""));
+            assert_eq!(res.is_ok(), seq < 2, "{res:?}");
+        }
+        assert_eq!(r.counters().dropped("queue_full"), 1);
+        let later = T0 + Duration::from_secs(1);
+        // Output full: the due frame is dropped and counted.
+        assert!(r.reject_due(later, DropReason::OutputFull));
+        assert_eq!(r.poll_delivery(later).unwrap().meta.seq, 1);
+        assert!(!r.reject_due(later, DropReason::OutputFull));
+        assert_eq!(r.counters().dropped("output_full"), 1);
+        check_invariant(&r);
+    }
+
+    #[test]
+    fn shutdown_counts_what_is_pending() {
+        let mut r = receiver(&config(100.0), 16);
+        for seq in 0..3 {
+            r.handle_datagram(T0, &pos(), datagram(meta(1, seq, T0), b""))
+                .unwrap();
+        }
+        assert_eq!(r.abandon_pending(), 3);
+        assert_eq!(r.pending(), 0);
+        assert_eq!(r.counters().dropped("shutdown_pending"), 3);
+        check_invariant(&r);
+    }
+
+    #[test]
+    fn summary_is_one_line() {
+        let mut r = receiver(&config(0.0), 16);
+        let _ = r.handle_datagram(T0, &pos(), Bytes::from_static(b"nope nope"));
+        let _ = r.handle_datagram(T0, &pos(), datagram(meta(1, 0, T0), b""));
+        let _ = r.poll_delivery(T0);
+        let line = r.counters().to_string();
+        assert_eq!(
+            line,
+            "received=2 own=0 delivered=1 late=0 max_late_us=0 recv_errors=0 dropped=1 (link_bad_magic=1)"
+        );
+    }
+}

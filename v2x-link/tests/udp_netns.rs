@@ -1,0 +1,285 @@
+//! The UDP multicast transport on real sockets. Every test re-executes this
+//! binary inside a private network namespace (`unshare -rn`, `lo` up) and
+//! runs there; outside, it only spawns that child and checks it passed. It
+//! fails, with the reason, where the namespace cannot be made.
+
+#[path = "common/netns.rs"]
+mod netns;
+
+use std::future::Future;
+use std::net::UdpSocket as StdUdpSocket;
+use std::time::Duration;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use tokio::sync::watch;
+use v2x_link::config::{LinkConfig, LinkModel};
+use v2x_link::transport::{unix_now, Counters, Delivered, TransportConfig, UdpTransport};
+use v2x_link::{GeoPos, LinkFrameRepr, NodeId, RadioModel, TxMeta};
+
+/// Runs `body` on a tokio runtime inside a private network namespace.
+fn in_netns<F: Future<Output = ()>>(name: &str, body: impl FnOnce() -> F) {
+    if netns::inside() {
+        netns::assert_private();
+        tokio::runtime::Builder::new_multi_thread()
+            .worker_threads(2)
+            .enable_all()
+            .build()
+            .unwrap()
+            .block_on(body());
+    } else {
+        assert!(
+            netns::reexec(&["--exact", name, "--nocapture", "--test-threads=1"]),
+            "{name} failed inside its private network namespace (its output is above)"
+        );
+    }
+}
+
+fn here() -> GeoPos {
+    GeoPos::new(40.0, -83.0)
+}
+
+fn link(model: LinkModel, latency_ms: f64, loss: f64) -> LinkConfig {
+    LinkConfig {
+        model,
+        latency_ms,
+        jitter_ms: 0.0,
+        loss,
+        ..LinkConfig::default()
+    }
+}
+
+fn node(id: u32, config: &LinkConfig) -> (UdpTransport, watch::Sender<GeoPos>) {
+    let (pos_tx, pos_rx) = watch::channel(here());
+    let model = RadioModel::new(config, 42, NodeId(id), unix_now()).unwrap();
+    let transport = UdpTransport::spawn(&TransportConfig::default(), model, pos_rx)
+        .expect("joining the group on 127.0.0.1");
+    (transport, pos_tx)
+}
+
+fn meta(sender: u32, seq: u32) -> TxMeta {
+    TxMeta {
+        sender: NodeId(sender),
+        seq,
+        tx_time: unix_now(),
+        position: here(),
+        tx_power_dbm: 20.0,
+        channel: 172,
+    }
+}
+
+async fn recv(t: &mut UdpTransport) -> Delivered {
+    tokio::time::timeout(Duration::from_secs(5), t.recv())
+        .await
+        .expect("a delivery within 5 s")
+        .expect("transport still running")
+}
+
+/// Waits (at most 10 s) until `cond` holds for the counters of `t`.
+async fn wait_for(t: &UdpTransport, what: &str, cond: impl Fn(&Counters) -> bool) {
+    let deadline = tokio::time::Instant::now() + Duration::from_secs(10);
+    while !cond(&t.counters()) {
+        assert!(
+            tokio::time::Instant::now() < deadline,
+            "timed out waiting for {what}: {}",
+            t.counters()
+        );
+        tokio::time::sleep(Duration::from_millis(5)).await;
+    }
+}
+
+#[test]
+fn frames_reach_every_other_node_and_not_the_sender() {
+    in_netns(
+        "frames_reach_every_other_node_and_not_the_sender",
+        || async {
+            let cfg = link(LinkModel::Ideal, 0.0, 0.0);
+            let (mut a, _pa) = node(1, &cfg);
+            let (mut b, _pb) = node(2, &cfg);
+            let (mut c, _pc) = node(3, &cfg);
+            let mut sent = Vec::new();
+            for seq in 0..20 {
+                let m = meta(1, seq);
+                let wsm = format!("wsm number {seq}").into_bytes();
+                a.send(&m, &wsm).await.unwrap();
+                sent.push((m, wsm));
+            }
+            // SO_REUSEPORT: both sockets on the same port get every frame.
+            for rx in [&mut b, &mut c] {
+                for (m, wsm) in &sent {
+                    let d = recv(rx).await;
+                    assert_eq!(&d.meta, m);
+                    assert_eq!(&d.wsm[..], &wsm[..]);
+                    assert_eq!(d.at, m.tx_time, "no latency configured");
+                    assert!(d.received_at >= m.tx_time);
+                }
+            }
+            wait_for(&a, "A's own frames to come back", |c| c.rx.own == 20).await;
+            assert!(a.try_recv().is_none(), "A delivered its own frame");
+            let (a, b, c) = (a.close().await, b.close().await, c.close().await);
+            println!("A: {a}\nB: {b}\nC: {c}");
+            assert_eq!((a.sent, a.rx.own, a.rx.delivered), (20, 20, 0));
+            for rx in [&b, &c] {
+                assert_eq!((rx.rx.received, rx.rx.delivered), (20, 20), "{rx}");
+                assert_eq!((rx.rx.own, rx.rx.dropped_total()), (0, 0), "{rx}");
+            }
+        },
+    );
+}
+
+#[test]
+fn delivery_waits_for_tx_time_plus_latency() {
+    in_netns("delivery_waits_for_tx_time_plus_latency", || async {
+        let cfg = link(LinkModel::Ideal, 50.0, 0.0);
+        let (mut a, _pa) = node(1, &cfg);
+        let (mut b, _pb) = node(2, &cfg);
+        let sender = tokio::spawn(async move {
+            for seq in 0..20 {
+                a.send(&meta(1, seq), b"x").await.unwrap();
+                tokio::time::sleep(Duration::from_millis(10)).await;
+            }
+            a
+        });
+        let latency = Duration::from_millis(50);
+        let mut worst = Duration::ZERO;
+        for seq in 0..20 {
+            let d = recv(&mut b).await;
+            let now = unix_now();
+            assert_eq!(d.meta.seq, seq);
+            assert_eq!(d.at, d.meta.tx_time + latency);
+            assert!(
+                now >= d.meta.tx_time + latency,
+                "delivered {:?} before tx_time + 50 ms",
+                d.at.saturating_since(now)
+            );
+            let error = now.saturating_since(d.at);
+            assert!(error < Duration::from_millis(30), "{error:?} late");
+            worst = worst.max(error);
+            assert!(d.received_at < d.at, "arrived in time, so it was held");
+        }
+        println!("worst delivery error {worst:?}");
+        let c = sender.await.unwrap().close().await;
+        assert_eq!(c.sent, 20);
+        assert_eq!(b.close().await.rx.late, 0);
+    });
+}
+
+#[test]
+fn independent_loss_is_binomial() {
+    in_netns("independent_loss_is_binomial", || async {
+        const N: u32 = 400;
+        let cfg = link(LinkModel::UnitDisk, 0.0, 0.5);
+        let (mut a, _pa) = node(1, &cfg);
+        let (mut b, _pb) = node(2, &cfg);
+        for seq in 0..N {
+            a.send(&meta(1, seq), b"lossy").await.unwrap();
+            if seq % 20 == 19 {
+                tokio::time::sleep(Duration::from_millis(2)).await;
+            }
+        }
+        wait_for(&b, "every frame at B", |c| c.rx.received == u64::from(N)).await;
+        let mut taken = 0u64;
+        while b.try_recv().is_some() {
+            taken += 1;
+        }
+        let c = b.close().await;
+        println!("B: {c}");
+        assert_eq!(c.rx.delivered, taken);
+        assert_eq!(c.rx.delivered + c.rx.dropped("random_loss"), u64::from(N));
+        // Binomial(400, 0.5): mean 200, sd 10; 5 sd either side.
+        assert!(
+            (150..=250).contains(&c.rx.delivered),
+            "{} delivered of {N} at loss 0.5",
+            c.rx.delivered
+        );
+        a.close().await;
+    });
+}
+
+#[test]
+fn malformed_datagrams_are_counted_and_good_frames_still_delivered() {
+    in_netns(
+        "malformed_datagrams_are_counted_and_good_frames_still_delivered",
+        || async {
+            let cfg = link(LinkModel::Ideal, 0.0, 0.0);
+            let (mut a, _pa) = node(1, &cfg);
+            let (mut b, _pb) = node(2, &cfg);
+            // A plain socket on 127.0.0.1: Linux sends multicast out of the
+            // interface that owns the bound source address.
+            let plain = StdUdpSocket::bind("127.0.0.1:0").unwrap();
+            let group = TransportConfig::default();
+            let to = (group.group, group.port);
+            let mut good = Vec::new();
+            LinkFrameRepr { meta: meta(9, 0) }.emit(b"from a plain socket", &mut good);
+            let mut random = vec![0u8; 100];
+            ChaCha8Rng::seed_from_u64(3).fill(&mut random[..]);
+            random[0] = 0; // never "V2XL"
+            let mut version = good.clone();
+            version[4] = 2;
+            let bad: [&[u8]; 5] = [&random, b"GET / HTTP/1.1", &version, &[], &good[..20]];
+            for (seq, datagram) in bad.iter().enumerate() {
+                plain.send_to(datagram, to).unwrap();
+                a.send(&meta(1, seq as u32), b"good").await.unwrap();
+            }
+            // Last sent, last due (delivery is in delivery-time order).
+            good.clear();
+            LinkFrameRepr { meta: meta(9, 0) }.emit(b"from a plain socket", &mut good);
+            plain.send_to(&good, to).unwrap();
+            for seq in 0..5 {
+                let d = recv(&mut b).await;
+                assert_eq!((d.meta.sender, d.meta.seq), (NodeId(1), seq));
+            }
+            let d = recv(&mut b).await;
+            assert_eq!(d.meta.sender, NodeId(9));
+            assert_eq!(&d.wsm[..], b"from a plain socket");
+            let c = b.close().await;
+            println!("B: {c}");
+            assert_eq!(c.rx.received, 11);
+            assert_eq!(c.rx.delivered, 6);
+            assert_eq!(c.rx.dropped("link_bad_magic"), 2);
+            assert_eq!(c.rx.dropped("link_version"), 1);
+            assert_eq!(c.rx.dropped("link_truncated"), 2);
+            assert_eq!(c.rx.dropped_total(), 5);
+            a.close().await;
+        },
+    );
+}
+
+#[test]
+fn the_receivers_current_position_decides_range() {
+    in_netns("the_receivers_current_position_decides_range", || async {
+        let cfg = LinkConfig {
+            range_m: 100.0,
+            ..link(LinkModel::UnitDisk, 0.0, 0.0)
+        };
+        let (mut a, _pa) = node(1, &cfg);
+        let (mut b, pb) = node(2, &cfg);
+        pb.send_replace(here().offset(500.0, 0.0, 0.0));
+        a.send(&meta(1, 0), b"far").await.unwrap();
+        wait_for(&b, "the first frame", |c| c.rx.received == 1).await;
+        pb.send_replace(here().offset(50.0, 0.0, 0.0));
+        a.send(&meta(1, 1), b"near").await.unwrap();
+        assert_eq!(recv(&mut b).await.meta.seq, 1);
+        let c = b.close().await;
+        assert_eq!(c.rx.dropped("out_of_range"), 1, "{c}");
+        assert_eq!(c.rx.delivered, 1, "{c}");
+        a.close().await;
+    });
+}
+
+#[test]
+fn close_counts_frames_still_pending() {
+    in_netns("close_counts_frames_still_pending", || async {
+        let cfg = link(LinkModel::Ideal, 10_000.0, 0.0);
+        let (mut a, _pa) = node(1, &cfg);
+        let (b, _pb) = node(2, &cfg);
+        for seq in 0..5 {
+            a.send(&meta(1, seq), b"slow").await.unwrap();
+        }
+        wait_for(&b, "five frames held", |c| c.rx.received == 5).await;
+        let c = b.close().await;
+        assert_eq!(c.rx.dropped("shutdown_pending"), 5, "{c}");
+        assert_eq!(c.rx.delivered, 0, "{c}");
+        assert_eq!(a.close().await.sent, 5);
+    });
+}
