@@ -5,6 +5,8 @@
 //! binary and these modules.
 
 pub mod cli_codec;
+pub mod cli_link;
+pub mod emulate;
 pub mod figures;
 pub mod run;
-pub mod scenario;
+pub use v2x_scenario as scenario;

@@ -23,6 +23,8 @@ enum Command {
     Encode(v2x::cli_codec::EncodeArgs),
     /// Run a scenario in one process on virtual time.
     Run(v2x::run::RunArgs),
+    /// Look at the emulated link a scenario describes (`v2x link characterize`).
+    Link(v2x::cli_link::LinkArgs),
 }
 
 fn main() -> ExitCode {
@@ -31,6 +33,7 @@ fn main() -> ExitCode {
         Command::Decode(args) => v2x::cli_codec::decode_cmd(args),
         Command::Encode(args) => v2x::cli_codec::encode_cmd(args),
         Command::Run(args) => v2x::run::execute(args).map(|()| ExitCode::SUCCESS),
+        Command::Link(args) => v2x::cli_link::link_cmd(args),
     };
     match result {
         Ok(code) => code,

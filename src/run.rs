@@ -1,16 +1,23 @@
 //! `v2x run SCENARIO`: the whole system in one process on virtual time.
 //!
-//! Until the emulated link exists information is ideal: the OBU learns the true queue
-//! (aged by `info.age_s`) every `info.interval_s` once it is within the activation range.
+//! The scenario's RSUs, UAV-borne OBU and the ego OBU agent run as nodes on the in-memory
+//! medium and a virtual clock, through the real codec, framing and radio model
+//! ([`crate::emulate`]). With `link.model = "ideal"` the link is bypassed instead: the OBU
+//! learns the true queue (aged by `info.age_s`) every `info.interval_s` once it is within
+//! the activation range, as before the link existed.
+//!
 //! Writes, under the output folder (default `out/<scenario name>/`):
-//! `<profile>/trajectory.csv`, `<profile>/metrics.json`, the resolved scenario, and for
+//! `<profile>/trajectory.csv`, `<profile>/metrics.json` (with a `messages` section when
+//! the link is emulated), `<profile>/pcap/<node>.pcap`, the resolved scenario, and for
 //! `--profile all` the figures `figure-distance.{png,svg}` and `figure-time.{png,svg}`.
-//! Prints a table of the metrics.
+//! Prints a table of the metrics and what each run's OBU received and dropped.
 
+use crate::emulate::{emulate, Emulation};
 use crate::figures::{figure_distance, figure_time, FigureContext, FigureRun};
-use crate::scenario::Scenario;
+use crate::scenario::{LinkModel, Scenario};
 use anyhow::Context;
 use dsh::{Metrics, Profile, SimResult};
+use rsu_emulator::Role;
 use std::fmt::Write as _;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
@@ -49,23 +56,74 @@ pub struct RunArgs {
 }
 
 /// One finished run.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct ProfileRun {
     /// Profile.
     pub profile: Profile,
     /// Samples and metrics.
     pub result: SimResult,
+    /// Messages, senders, link counters and pcaps, when the link was emulated.
+    pub emulation: Option<Emulation>,
 }
 
-/// Runs `profiles` on `scenario` (pure: no files).
-pub fn run_profiles(scenario: &Scenario, profiles: &[Profile]) -> Vec<ProfileRun> {
+/// Runs `profiles` on `scenario` (pure: no files): emulated nodes on the in-memory
+/// medium, or ideal information when `link.model = "ideal"`.
+pub fn run_profiles(scenario: &Scenario, profiles: &[Profile]) -> anyhow::Result<Vec<ProfileRun>> {
     profiles
         .iter()
-        .map(|&profile| ProfileRun {
-            profile,
-            result: dsh::simulate(&scenario.sim_config(profile)),
+        .map(|&profile| {
+            if scenario.link.model == LinkModel::Ideal {
+                return Ok(ProfileRun {
+                    profile,
+                    result: dsh::simulate(&scenario.sim_config(profile)),
+                    emulation: None,
+                });
+            }
+            let mut e = emulate(scenario, profile, true)?;
+            let result = SimResult {
+                samples: std::mem::take(&mut e.samples),
+                metrics: e.metrics.clone(),
+                activation: e.activation,
+            };
+            Ok(ProfileRun {
+                profile,
+                result,
+                emulation: Some(e),
+            })
         })
         .collect()
+}
+
+/// `metrics.json`: the DSH metrics, plus for an emulated run what the OBU received
+/// (`messages`), what each sender did (`senders`) and the medium's counters (`link`).
+pub fn metrics_json(run: &ProfileRun) -> anyhow::Result<serde_json::Value> {
+    let mut value = serde_json::to_value(&run.result.metrics)?;
+    if let (Some(e), Some(obj)) = (&run.emulation, value.as_object_mut()) {
+        obj.insert("messages".into(), serde_json::to_value(&e.messages)?);
+        let senders: Vec<serde_json::Value> = e
+            .senders
+            .iter()
+            .map(|s| {
+                serde_json::json!({
+                    "id": s.id.0,
+                    "role": match s.role { Role::Rsu => "rsu", Role::Uav => "uav" },
+                    "stats": s.stats,
+                })
+            })
+            .collect();
+        obj.insert("senders".into(), serde_json::Value::Array(senders));
+        obj.insert(
+            "link".into(),
+            serde_json::json!({
+                "transmitted": e.medium.transmitted,
+                "considered": e.medium.considered,
+                "scheduled": e.medium.scheduled,
+                "delivered": e.medium.delivered,
+                "dropped": e.medium.dropped,
+            }),
+        );
+    }
+    Ok(value)
 }
 
 /// Runs a scenario and writes its outputs.
@@ -89,13 +147,20 @@ pub fn execute(args: RunArgs) -> anyhow::Result<()> {
         out.join("scenario.resolved.toml"),
         toml::to_string(&scenario).context("cannot serialise the scenario")?,
     )?;
-    let runs = run_profiles(&scenario, &profiles);
+    let runs = run_profiles(&scenario, &profiles)?;
     for run in &runs {
         let dir = out.join(run.profile.name());
         std::fs::create_dir_all(&dir)?;
         write_trajectory(&dir.join("trajectory.csv"), &run.result)?;
-        let json = serde_json::to_string_pretty(&run.result.metrics)?;
+        let json = serde_json::to_string_pretty(&metrics_json(run)?)?;
         std::fs::write(dir.join("metrics.json"), json + "\n")?;
+        if let Some(e) = &run.emulation {
+            let pcap_dir = dir.join("pcap");
+            std::fs::create_dir_all(&pcap_dir)?;
+            for (name, bytes) in &e.pcaps {
+                std::fs::write(pcap_dir.join(format!("{name}.pcap")), bytes)?;
+            }
+        }
     }
     if choice == Some(ProfileChoice::All) {
         let figure_runs: Vec<FigureRun<'_>> = runs
@@ -116,6 +181,16 @@ pub fn execute(args: RunArgs) -> anyhow::Result<()> {
     let metrics: Vec<&Metrics> = runs.iter().map(|r| &r.result.metrics).collect();
     let mut stdout = std::io::stdout().lock();
     write!(stdout, "{}", metrics_table(&metrics))?;
+    for run in &runs {
+        if let Some(e) = &run.emulation {
+            writeln!(
+                stdout,
+                "{}: obu {}",
+                run.profile.name(),
+                e.messages.summary()
+            )?;
+        }
+    }
     writeln!(stdout, "outputs in {}", out.display())?;
     Ok(())
 }

@@ -144,7 +144,8 @@ fn vil_activates_at_510_s_and_leaves_the_queue_near_610_s() {
     assert!((num(&m, "speed_at_boq_mps") - 10.0).abs() <= 0.5);
     // The other DSH profiles, through the library.
     let sc = v2x::scenario::Scenario::load(&root().join("scenarios/vil.toml"), &[]).unwrap();
-    let runs = v2x::run::run_profiles(&sc, &[dsh::Profile::Step, dsh::Profile::StepSigmoid]);
+    let runs =
+        v2x::run::run_profiles(&sc, &[dsh::Profile::Step, dsh::Profile::StepSigmoid]).unwrap();
     for r in runs {
         let m = &r.result.metrics;
         let t_act = m.activation_time_s.unwrap();
@@ -172,6 +173,10 @@ fn delay_compensation_helps_on_a_growing_queue_with_stale_information() {
             "single-sigmoid",
             "--out",
             dir.to_str().unwrap(),
+            // Ideal information, aged on purpose: the link's own latency is
+            // milliseconds.
+            "--set",
+            "link.model=ideal",
             "--set",
             "queue.growth_mps=2",
             "--set",

@@ -7,6 +7,8 @@
 //! - [`medium`]: the in-memory medium on a virtual clock.
 //! - [`model`]: the sans-IO, seeded radio model applied at each receiver.
 //! - [`pcap`]: captures of WSMs as Wireshark expects them from a DSRC radio.
+//! - [`transport`]: UDP multicast between processes, the radio model applied
+//!   at each receiver (tokio + socket2, around a sans-IO core).
 //! - [`types`]: time, node ids, positions.
 //! - [`node`]: the sans-IO node interface the runners drive.
 //! - [`wsm`]: domain message <-> link frame, and the typed drop reasons.
@@ -17,6 +19,7 @@ pub mod medium;
 pub mod model;
 pub mod node;
 pub mod pcap;
+pub mod transport;
 pub mod types;
 pub mod wsm;
 
@@ -25,4 +28,5 @@ pub use frame::{FrameError, LinkFrame, LinkFrameRepr};
 pub use medium::{Delivered, Medium, MediumStats};
 pub use model::{Delivery, LossReason, RadioModel};
 pub use node::Node;
+pub use transport::{TransportConfig, UdpTransport};
 pub use types::{GeoPos, Instant, NodeId, TxMeta};

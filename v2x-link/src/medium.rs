@@ -81,6 +81,10 @@ struct Node {
 
 type Cell = (i64, i64);
 
+/// A transmission with deliveries pending: its header, its bytes and how
+/// many receivers still await it.
+type InFlight = (TxMeta, Arc<[u8]>, usize);
+
 #[derive(Debug, PartialEq, Eq, PartialOrd, Ord)]
 struct Pending {
     at: Instant,
@@ -104,7 +108,7 @@ pub struct Medium {
     index: HashMap<NodeId, usize>,
     grid: HashMap<Cell, Vec<usize>>,
     /// Transmissions with deliveries still pending, by slot.
-    frames: Vec<Option<(TxMeta, Arc<[u8]>, usize)>>,
+    frames: Vec<Option<InFlight>>,
     free_frames: Vec<usize>,
     powers: HashMap<(usize, usize), f64>,
     queue: BinaryHeap<Reverse<Pending>>,

@@ -3,12 +3,18 @@
 //! distance `d` and back.
 //!
 //! Self-contained on purpose (it will move to a crate shared with the emulators): it
-//! depends only on serde, toml and the `dsh` parameter types. Every key is documented in
-//! `scenarios/mil.toml`.
+//! depends only on serde, toml, the `dsh` parameter types and the `[link]` table of
+//! `v2x-link`. Every key is documented in `scenarios/mil.toml`, except the rarer `[link]`
+//! keys (pair overrides, path loss, reordering), documented on
+//! `v2x_link::config::LinkConfig`.
 
 use anyhow::{anyhow, bail, Context};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
+
+/// The `[link]` table and its parts are the link crate's, so that every tool reads it
+/// the same way.
+pub use v2x_link::config::{Gilbert, Jitter, LinkConfig, LinkModel, Outage, PairOverride};
 
 /// A whole scenario.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -33,7 +39,7 @@ pub struct Scenario {
     pub uav: Option<Uav>,
     /// The emulated DSRC link (DESIGN.md section 4); ignored by ideal information.
     #[serde(default)]
-    pub link: Link,
+    pub link: LinkConfig,
     /// The ideal information source `v2x run` uses until the emulated link exists.
     #[serde(default)]
     pub info: dsh::IdealInfo,
@@ -278,96 +284,6 @@ fn default_uav_speed() -> f64 {
     15.0
 }
 
-/// Radio model kinds of DESIGN.md section 4.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum LinkModel {
-    /// Every frame delivered, after the latency.
-    Ideal,
-    /// Delivered within `range_m`.
-    UnitDisk,
-    /// Delivery ratio interpolated from `pdr_table`.
-    PdrTable,
-    /// Log-distance path loss with Nakagami fading.
-    Nakagami,
-}
-
-/// Latency jitter distributions.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Jitter {
-    /// Uniform in `[0, jitter_ms]`.
-    Uniform,
-    /// Normal with standard deviation `jitter_ms`, truncated at 0.
-    Normal,
-    /// Exponential with mean `jitter_ms`.
-    Exponential,
-}
-
-/// Gilbert-Elliott bursty loss.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Gilbert {
-    /// P(good -> bad) per frame.
-    pub p_good_bad: f64,
-    /// P(bad -> good) per frame.
-    pub p_bad_good: f64,
-    /// Loss probability in the good state.
-    pub loss_good: f64,
-    /// Loss probability in the bad state.
-    pub loss_bad: f64,
-}
-
-/// A scheduled outage: 100 % loss over `[start_s, end_s)`.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Outage {
-    /// Start (s).
-    pub start_s: f64,
-    /// End (s).
-    pub end_s: f64,
-}
-
-/// The `[link]` table (DESIGN.md section 4).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct Link {
-    /// Radio model.
-    pub model: LinkModel,
-    /// Range (m) for unit-disk.
-    pub range_m: f64,
-    /// Base one-way latency (ms).
-    pub latency_ms: f64,
-    /// Jitter scale (ms).
-    pub jitter_ms: f64,
-    /// Jitter distribution.
-    pub jitter: Jitter,
-    /// Independent loss probability on top of range.
-    pub loss: f64,
-    /// `[[distance_m, pdr], ...]` for pdr-table.
-    pub pdr_table: Vec<[f64; 2]>,
-    /// Optional bursty loss.
-    pub gilbert: Option<Gilbert>,
-    /// Scheduled outages.
-    pub outages: Vec<Outage>,
-}
-
-impl Default for Link {
-    fn default() -> Self {
-        Self {
-            model: LinkModel::UnitDisk,
-            range_m: 1000.0,
-            latency_ms: 3.0,
-            jitter_ms: 1.0,
-            jitter: Jitter::Uniform,
-            loss: 0.0,
-            pdr_table: Vec::new(),
-            gilbert: None,
-            outages: Vec::new(),
-        }
-    }
-}
-
 /// The `[dsh]` table.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -444,6 +360,13 @@ pub struct Run {
     /// End of the scored section (m); the run stops when the car passes it. Default:
     /// 1000 m past the FOQ.
     pub end_m: Option<f64>,
+    /// Scenario time zero on the virtual clock of `v2x run`, Unix ms (message
+    /// timestamps are derived from it). Default 2026-01-01T00:00:00Z.
+    pub start_unix_ms: u64,
+    /// PSID of the QueueWarning and SpeedHarmonization WSMs. Default 0x20, the
+    /// BSM's: Wireshark hands only PSIDs 0x20 and 0x82 to its 1609.2
+    /// dissector, as INFLO's relay relied on.
+    pub psid: u32,
 }
 
 impl Default for Run {
@@ -453,6 +376,8 @@ impl Default for Run {
             dt_s: 0.01,
             seed: 1,
             end_m: None,
+            start_unix_ms: 1_767_225_600_000,
+            psid: 0x20,
         }
     }
 }
@@ -502,12 +427,23 @@ impl Scenario {
                 bail!("road.points needs at least two points");
             }
         }
+        self.link.validate()?;
         Ok(())
     }
 
     /// End of the scored section (m).
     pub fn end_m(&self) -> f64 {
         self.run.end_m.unwrap_or(self.queue.front_m + 1000.0)
+    }
+
+    /// The real queue as a function of time.
+    pub fn queue_truth(&self) -> dsh::QueueTruth {
+        dsh::QueueTruth {
+            back_m: self.queue.back_m,
+            front_m: self.queue.front_m,
+            speed_mps: self.queue.speed_mps,
+            growth_mps: self.queue.growth_mps,
+        }
     }
 
     /// The closed-loop configuration for `profile` with ideal information.
@@ -520,12 +456,7 @@ impl Scenario {
             speed_limit_mps: self.road.speed_limit_mps,
             start_m: self.ego.start_m,
             start_speed_mps: self.ego.speed_mps,
-            queue: dsh::QueueTruth {
-                back_m: self.queue.back_m,
-                front_m: self.queue.front_m,
-                speed_mps: self.queue.speed_mps,
-                growth_mps: self.queue.growth_mps,
-            },
+            queue: self.queue_truth(),
             info: self.info,
             duration_s: self.run.duration_s,
             dt_s: self.run.dt_s,
@@ -652,6 +583,9 @@ position_m = 1000.0
             "rsu.3.position_m=1",
             "name.x=1",
             "noequals",
+            "link.loss=1.5",
+            "link.lose=0.1",
+            "link.model=two-ray",
         ] {
             assert!(
                 Scenario::from_toml_str(MIN, &[bad.to_string()]).is_err(),

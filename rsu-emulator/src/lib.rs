@@ -1,0 +1,399 @@
+//! The roadside unit and the UAV-borne OBU as sans-IO nodes ([`v2x_link::Node`]).
+//!
+//! Both observe the scenario's queue (its ground truth, with optional
+//! measurement noise) and broadcast what they see: a fixed RSU sends
+//! QueueWarning and SpeedHarmonization (INFLO-style advisory zones upstream of
+//! the back of queue); the UAV-borne OBU flies from its start point to hover
+//! over the back of queue, follows it as it moves, and sends QueueWarning as
+//! sender kind `uavObu` from its own position, so its coverage moves with it.
+//! Both log and count the BSMs they hear.
+//!
+//! Time is Unix microseconds ([`Instant`]); `epoch` is the scenario's time
+//! zero on that clock, so the same node runs on virtual time in process and on
+//! the system clock between processes.
+
+use std::collections::{BTreeMap, VecDeque};
+use std::time::Duration;
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+use v2x_codec::domain::{
+    time, AdvisoryReason, AdvisoryZone, Position, Queue, QueueWarning, ReportHeader, SenderKind,
+    SpeedHarmonization,
+};
+use v2x_codec::Message;
+use v2x_link::wsm::{self, DropCounts};
+use v2x_link::{GeoPos, Instant, Node, NodeId, TxMeta};
+use v2x_scenario::Scenario;
+
+/// Which node this is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Role {
+    /// A roadside unit at a fixed position.
+    Rsu,
+    /// An OBU carried by a UAV over the queue.
+    Uav,
+}
+
+impl std::str::FromStr for Role {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "rsu" => Ok(Role::Rsu),
+            "uav" => Ok(Role::Uav),
+            other => Err(format!("unknown role {other:?} (rsu or uav)")),
+        }
+    }
+}
+
+/// What a sender node did.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
+pub struct SenderStats {
+    /// QueueWarnings sent.
+    pub queue_warnings_sent: u64,
+    /// SpeedHarmonizations sent.
+    pub speed_harmonizations_sent: u64,
+    /// Datagrams received.
+    pub received: u64,
+    /// BSMs heard, by sender id.
+    pub bsms_heard: BTreeMap<u32, u64>,
+    /// Other valid messages heard (from the other senders).
+    pub other_heard: u64,
+    /// Drops by reason.
+    pub dropped: DropCounts,
+}
+
+/// Interval between SpeedHarmonization broadcasts (INFLO SPD-HARM updates
+/// its advisories far less often than Q-WARN).
+pub const SPEED_HARMONIZATION_INTERVAL: Duration = Duration::from_secs(1);
+
+/// Number and length of the advisory zones upstream of the BOQ.
+const ZONES: usize = 3;
+const ZONE_LENGTH_M: f64 = 300.0;
+
+/// An RSU or UAV-borne OBU.
+#[derive(Debug)]
+pub struct SenderNode {
+    role: Role,
+    id: NodeId,
+    scenario: Scenario,
+    epoch: Instant,
+    /// Along-road position (m) and altitude (m).
+    along_m: f64,
+    altitude_m: f64,
+    uav_speed_mps: f64,
+    hover_offset_m: f64,
+    tx_interval: Duration,
+    validity_s: u16,
+    noise: Option<Normal<f64>>,
+    rng: ChaCha8Rng,
+    psid: u32,
+    next_qw: Instant,
+    next_sh: Option<Instant>,
+    last_move: Instant,
+    seq: u32,
+    msg_cnt: u8,
+    outbox: VecDeque<Vec<u8>>,
+    stats: SenderStats,
+}
+
+impl SenderNode {
+    /// The `index`-th `[[rsu]]` of the scenario.
+    pub fn rsu(scenario: &Scenario, index: usize, epoch: Instant, psid: u32) -> Option<Self> {
+        let rsu = scenario.rsu.get(index)?;
+        Some(Self::new(
+            Role::Rsu,
+            scenario,
+            epoch,
+            psid,
+            Params {
+                id: rsu.id,
+                along_m: rsu.position_m,
+                altitude_m: 5.0,
+                uav_speed_mps: 0.0,
+                hover_offset_m: 0.0,
+                tx_interval_ms: rsu.tx_interval_ms,
+                validity_s: rsu.validity_s,
+                noise_m: rsu.noise_m,
+            },
+        ))
+    }
+
+    /// The scenario's `[uav]`, if it has one.
+    pub fn uav(scenario: &Scenario, epoch: Instant, psid: u32) -> Option<Self> {
+        let uav = scenario.uav?;
+        let truth = scenario.queue_truth();
+        Some(Self::new(
+            Role::Uav,
+            scenario,
+            epoch,
+            psid,
+            Params {
+                id: uav.id,
+                along_m: uav.start_m.unwrap_or(truth.back_at(0.0) + uav.offset_m),
+                altitude_m: uav.altitude_m,
+                uav_speed_mps: uav.speed_mps,
+                hover_offset_m: uav.offset_m,
+                tx_interval_ms: uav.tx_interval_ms,
+                validity_s: uav.validity_s,
+                noise_m: uav.noise_m,
+            },
+        ))
+    }
+
+    fn new(role: Role, scenario: &Scenario, epoch: Instant, psid: u32, p: Params) -> Self {
+        let interval = Duration::from_millis(p.tx_interval_ms.max(1));
+        // Stagger senders by id so they do not all transmit in the same
+        // microsecond (they would not on a real channel either).
+        let phase = Duration::from_micros(
+            u64::from(p.id % 97) * 1_000 % interval.as_micros().max(1) as u64,
+        );
+        SenderNode {
+            role,
+            id: NodeId(p.id),
+            scenario: scenario.clone(),
+            epoch,
+            along_m: p.along_m,
+            altitude_m: p.altitude_m,
+            uav_speed_mps: p.uav_speed_mps,
+            hover_offset_m: p.hover_offset_m,
+            tx_interval: interval,
+            validity_s: p.validity_s.ceil().clamp(1.0, 3600.0) as u16,
+            noise: (p.noise_m > 0.0)
+                .then(|| Normal::new(0.0, p.noise_m).expect("noise_m is finite")),
+            rng: ChaCha8Rng::seed_from_u64(scenario.run.seed ^ u64::from(p.id).rotate_left(32)),
+            psid,
+            next_qw: epoch + phase,
+            next_sh: (role == Role::Rsu).then_some(epoch + phase),
+            last_move: epoch,
+            seq: 0,
+            msg_cnt: 0,
+            outbox: VecDeque::new(),
+            stats: SenderStats::default(),
+        }
+    }
+
+    /// The role.
+    pub fn role(&self) -> Role {
+        self.role
+    }
+
+    /// What it did so far.
+    pub fn stats(&self) -> &SenderStats {
+        &self.stats
+    }
+
+    /// Along-road position now (m).
+    pub fn along_m(&self) -> f64 {
+        self.along_m
+    }
+
+    fn scenario_s(&self, now: Instant) -> f64 {
+        now.saturating_since(self.epoch).as_secs_f64()
+    }
+
+    fn geo(&self, along_m: f64) -> GeoPos {
+        let p = self.scenario.road.position_at(along_m);
+        GeoPos {
+            lat_deg: p.lat,
+            lon_deg: p.lon,
+            alt_m: 0.0,
+        }
+    }
+
+    fn position_of(&self, along_m: f64) -> Position {
+        let p = self.scenario.road.position_at(along_m);
+        Position::new(p.lat, p.lon)
+    }
+
+    fn noisy(&mut self, v: f64) -> f64 {
+        match &self.noise {
+            Some(n) => v + n.sample(&mut self.rng),
+            None => v,
+        }
+    }
+
+    /// Moves the UAV toward its hover point over the (moving) BOQ.
+    fn fly(&mut self, now: Instant) {
+        if self.role != Role::Uav {
+            return;
+        }
+        let dt = now.saturating_since(self.last_move).as_secs_f64();
+        self.last_move = now;
+        let target =
+            self.scenario.queue_truth().back_at(self.scenario_s(now)) + self.hover_offset_m;
+        let step = self.uav_speed_mps * dt;
+        let gap = target - self.along_m;
+        self.along_m += gap.clamp(-step, step);
+    }
+
+    fn header(&mut self, now: Instant) -> ReportHeader {
+        let unix_ms = (now.micros() / 1000) as i64;
+        let position = self.position_of(self.along_m);
+        self.msg_cnt = (self.msg_cnt + 1) % 128;
+        ReportHeader {
+            msg_cnt: self.msg_cnt,
+            id: self.id.0.into(),
+            time_of_year_s: time::time_of_year_s(unix_ms),
+            sender_kind: match self.role {
+                Role::Rsu => SenderKind::Rsu,
+                Role::Uav => SenderKind::UavObu,
+            },
+            sender_position: Position {
+                elevation_m: Some(self.altitude_m),
+                ..position
+            },
+            validity_s: self.validity_s,
+        }
+    }
+
+    fn queue_warning(&mut self, now: Instant) -> Message {
+        let t = self.scenario_s(now);
+        let truth = self.scenario.queue_truth();
+        let back = self.noisy(truth.back_at(t));
+        let front = self.noisy(truth.front_at(t)).max(back);
+        let header = self.header(now);
+        Message::QueueWarning(QueueWarning {
+            header,
+            queues: vec![Queue {
+                queue_id: 1,
+                back: self.position_of(back),
+                front: self.position_of(front),
+                speed_mps: truth.speed_mps,
+                growth_mps: Some(truth.growth_mps),
+                confidence_pct: Some(if self.noise.is_some() { 80 } else { 95 }),
+            }],
+        })
+    }
+
+    /// INFLO-style advisories: the queue itself at queue speed, and zones
+    /// upstream of the BOQ stepping up toward the speed limit.
+    fn speed_harmonization(&mut self, now: Instant) -> Message {
+        let t = self.scenario_s(now);
+        let truth = self.scenario.queue_truth();
+        let (back, front) = (truth.back_at(t), truth.front_at(t));
+        let v_lim = self.scenario.road.speed_limit_mps;
+        let mut zones = vec![AdvisoryZone {
+            zone_id: 0,
+            start: self.position_of(back),
+            end: self.position_of(front),
+            speed_mps: truth.speed_mps,
+            reason: AdvisoryReason::QueueAhead,
+        }];
+        for i in 0..ZONES {
+            let end = back - ZONE_LENGTH_M * i as f64;
+            let speed =
+                truth.speed_mps + (v_lim - truth.speed_mps) * (i + 1) as f64 / (ZONES + 1) as f64;
+            zones.push(AdvisoryZone {
+                zone_id: (i + 1) as u8,
+                start: self.position_of(end - ZONE_LENGTH_M),
+                end: self.position_of(end),
+                speed_mps: (speed / 0.02).round() * 0.02,
+                reason: AdvisoryReason::QueueAhead,
+            });
+        }
+        let header = self.header(now);
+        Message::SpeedHarmonization(SpeedHarmonization { header, zones })
+    }
+
+    fn send(&mut self, now: Instant, message: &Message) {
+        self.seq = self.seq.wrapping_add(1);
+        let mut position = self.geo(self.along_m);
+        position.alt_m = self.altitude_m;
+        let meta = TxMeta {
+            sender: self.id,
+            seq: self.seq,
+            tx_time: now,
+            position,
+            tx_power_dbm: self.scenario.link.tx_power_dbm,
+            channel: self.scenario.link.channel,
+        };
+        let mut out = Vec::with_capacity(160);
+        match wsm::build_frame(&meta, self.psid, message, &mut out) {
+            Ok(()) => self.outbox.push_back(out),
+            // Every value is derived from a validated scenario; an encode
+            // failure is a bug worth seeing, not a reason to stop.
+            Err(e) => tracing::error!(node = self.id.0, error = %e, "cannot encode"),
+        }
+    }
+}
+
+struct Params {
+    id: u32,
+    along_m: f64,
+    altitude_m: f64,
+    uav_speed_mps: f64,
+    hover_offset_m: f64,
+    tx_interval_ms: u64,
+    validity_s: f64,
+    noise_m: f64,
+}
+
+impl Node for SenderNode {
+    fn id(&self) -> NodeId {
+        self.id
+    }
+
+    fn position(&self) -> GeoPos {
+        let mut p = self.geo(self.along_m);
+        p.alt_m = self.altitude_m;
+        p
+    }
+
+    fn handle_datagram(&mut self, _now: Instant, frame: &[u8], _rx_power_dbm: Option<f64>) {
+        self.stats.received += 1;
+        match wsm::parse_frame(frame) {
+            Ok(r) if r.meta.sender == self.id => {}
+            Ok(r) => match r.message {
+                Message::BasicSafetyMessage(b) => {
+                    *self.stats.bsms_heard.entry(r.meta.sender.0).or_default() += 1;
+                    tracing::debug!(
+                        node = self.id.0,
+                        from = r.meta.sender.0,
+                        msg_cnt = b.msg_cnt,
+                        speed_mps = b.speed_mps,
+                        "BSM heard"
+                    );
+                }
+                _ => self.stats.other_heard += 1,
+            },
+            Err(reason) => {
+                tracing::debug!(node = self.id.0, reason = %reason, "dropped");
+                self.stats.dropped.count(&reason);
+            }
+        }
+    }
+
+    fn poll_transmit(&mut self, _now: Instant) -> Option<Vec<u8>> {
+        self.outbox.pop_front()
+    }
+
+    fn poll_timeout(&self) -> Option<Instant> {
+        Some(self.next_sh.map_or(self.next_qw, |sh| sh.min(self.next_qw)))
+    }
+
+    fn handle_timeout(&mut self, now: Instant) {
+        self.fly(now);
+        if now >= self.next_qw {
+            let m = self.queue_warning(now);
+            self.send(now, &m);
+            self.stats.queue_warnings_sent += 1;
+            while self.next_qw <= now {
+                self.next_qw = self.next_qw + self.tx_interval;
+            }
+        }
+        if let Some(sh) = self.next_sh {
+            if now >= sh {
+                let m = self.speed_harmonization(now);
+                self.send(now, &m);
+                self.stats.speed_harmonizations_sent += 1;
+                let mut next = sh;
+                while next <= now {
+                    next = next + SPEED_HARMONIZATION_INTERVAL;
+                }
+                self.next_sh = Some(next);
+            }
+        }
+    }
+}
