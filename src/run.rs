@@ -97,9 +97,11 @@ pub fn run_profiles(scenario: &Scenario, profiles: &[Profile]) -> anyhow::Result
 /// `metrics.json`: the DSH metrics, plus for an emulated run what the OBU received
 /// (`messages`), what each sender did (`senders`) and the medium's counters (`link`).
 pub fn metrics_json(run: &ProfileRun) -> anyhow::Result<serde_json::Value> {
-    let mut value = serde_json::to_value(&run.result.metrics)?;
+    let mut value = obu_agent::metrics_json(
+        &run.result.metrics,
+        run.emulation.as_ref().map(|e| &e.messages),
+    )?;
     if let (Some(e), Some(obj)) = (&run.emulation, value.as_object_mut()) {
-        obj.insert("messages".into(), serde_json::to_value(&e.messages)?);
         let senders: Vec<serde_json::Value> = e
             .senders
             .iter()
@@ -196,23 +198,8 @@ pub fn execute(args: RunArgs) -> anyhow::Result<()> {
 }
 
 fn write_trajectory(path: &Path, r: &SimResult) -> anyhow::Result<()> {
-    let mut s = String::with_capacity(r.samples.len() * 64);
-    s.push_str("t_s,d_m,v_mps,a_mps2,v_ref_mps,jerk_mps3,phase,true_boq_m\n");
-    for p in &r.samples {
-        let phase = match p.phase {
-            dsh::Phase::Cruise => "cruise",
-            dsh::Phase::Approach => "approach",
-            dsh::Phase::InQueue => "in-queue",
-            dsh::Phase::Recovery => "recovery",
-            dsh::Phase::Fallback => "fallback",
-        };
-        let _ = writeln!(
-            s,
-            "{:.2},{:.3},{:.4},{:.4},{:.4},{:.4},{},{:.3}",
-            p.t_s, p.d_m, p.v_mps, p.a_mps2, p.v_ref_mps, p.jerk_mps3, phase, p.true_back_m
-        );
-    }
-    std::fs::write(path, s).with_context(|| format!("cannot write {}", path.display()))
+    std::fs::write(path, obu_agent::trajectory_csv(&r.samples))
+        .with_context(|| format!("cannot write {}", path.display()))
 }
 
 fn opt(v: Option<f64>, decimals: usize) -> String {

@@ -115,6 +115,41 @@ impl MessageStats {
     }
 }
 
+/// The trajectory as CSV: `t_s,d_m,v_mps,a_mps2,v_ref_mps,jerk_mps3,phase,true_boq_m`.
+pub fn trajectory_csv(samples: &[Sample]) -> String {
+    use std::fmt::Write as _;
+    let mut s = String::with_capacity(samples.len() * 64);
+    s.push_str("t_s,d_m,v_mps,a_mps2,v_ref_mps,jerk_mps3,phase,true_boq_m\n");
+    for p in samples {
+        let phase = match p.phase {
+            dsh::Phase::Cruise => "cruise",
+            dsh::Phase::Approach => "approach",
+            dsh::Phase::InQueue => "in-queue",
+            dsh::Phase::Recovery => "recovery",
+            dsh::Phase::Fallback => "fallback",
+        };
+        let _ = writeln!(
+            s,
+            "{:.2},{:.3},{:.4},{:.4},{:.4},{:.4},{},{:.3}",
+            p.t_s, p.d_m, p.v_mps, p.a_mps2, p.v_ref_mps, p.jerk_mps3, phase, p.true_back_m
+        );
+    }
+    s
+}
+
+/// `metrics.json`: the DSH metrics, with the agent's `messages` section when
+/// the information came over the link.
+pub fn metrics_json(
+    metrics: &dsh::Metrics,
+    messages: Option<&MessageStats>,
+) -> Result<serde_json::Value, serde_json::Error> {
+    let mut value = serde_json::to_value(metrics)?;
+    if let (Some(m), Some(obj)) = (messages, value.as_object_mut()) {
+        obj.insert("messages".into(), serde_json::to_value(m)?);
+    }
+    Ok(value)
+}
+
 /// The ego OBU agent.
 #[derive(Debug)]
 pub struct ObuNode {

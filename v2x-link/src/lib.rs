@@ -14,6 +14,7 @@
 //! - [`wsm`]: domain message <-> link frame, and the typed drop reasons.
 
 pub mod config;
+pub mod driver;
 pub mod frame;
 pub mod medium;
 pub mod model;

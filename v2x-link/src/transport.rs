@@ -70,6 +70,44 @@ pub fn unix_now() -> Instant {
     Instant(since.as_micros().min(u128::from(u64::MAX)) as u64)
 }
 
+/// The emulation clock: scenario time runs `scale` times as fast as the wall
+/// clock from `start` (Unix µs), so processes given the same `--start-at`
+/// and `--time-scale` agree on it. At scale 1 it is the wall clock.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Clock {
+    /// The common epoch, Unix µs.
+    pub start: Instant,
+    /// Scenario seconds per wall second.
+    pub scale: f64,
+}
+
+impl Clock {
+    /// The system clock itself.
+    pub fn system() -> Self {
+        Clock {
+            start: Instant::ZERO,
+            scale: 1.0,
+        }
+    }
+
+    /// The clock time at wall time `wall`.
+    pub fn at_wall(&self, wall: Instant) -> Instant {
+        let offset = (wall.0 as f64 - self.start.0 as f64) * self.scale;
+        Instant((self.start.0 as f64 + offset).max(0.0) as u64)
+    }
+
+    /// The clock time now.
+    pub fn now(&self) -> Instant {
+        self.at_wall(unix_now())
+    }
+
+    /// Wall time until the clock shows `at` (zero if it already has).
+    pub fn wall_until(&self, at: Instant) -> std::time::Duration {
+        at.saturating_since(self.now())
+            .div_f64(self.scale.max(f64::MIN_POSITIVE))
+    }
+}
+
 /// Where and how the transport talks (the CLIs' `--group`, `--iface`,
 /// `--port`).
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -265,14 +303,14 @@ impl UdpSender {
     }
 }
 
-/// Converts a wire-clock time to a tokio deadline.
-fn deadline(at: Instant) -> tokio::time::Instant {
-    tokio::time::Instant::now() + at.saturating_since(unix_now())
+/// Converts a clock time to a tokio deadline.
+fn deadline(clock: &Clock, at: Instant) -> tokio::time::Instant {
+    tokio::time::Instant::now() + clock.wall_until(at)
 }
 
 /// Hands every due frame to `out`; false when `out` is closed.
-fn deliver_due(core: &mut Receiver, out: &mpsc::Sender<Delivered>) -> bool {
-    let now = unix_now();
+fn deliver_due(clock: &Clock, core: &mut Receiver, out: &mpsc::Sender<Delivered>) -> bool {
+    let now = clock.now();
     while core.poll_timeout().is_some_and(|at| at <= now) {
         match out.try_reserve() {
             Ok(permit) => {
@@ -290,13 +328,14 @@ fn deliver_due(core: &mut Receiver, out: &mpsc::Sender<Delivered>) -> bool {
 }
 
 fn handle(
+    clock: &Clock,
     core: &mut Receiver,
     position: &watch::Receiver<GeoPos>,
     datagram: &[u8],
     from: SocketAddr,
 ) {
     let rx_pos = *position.borrow();
-    let now = unix_now();
+    let now = clock.now();
     match core.handle_datagram(now, &rx_pos, Bytes::copy_from_slice(datagram)) {
         Ok(_) => {}
         Err(reason @ DropReason::Frame(_)) => {
@@ -314,7 +353,9 @@ fn handle(
 /// receive counters into `counters` as it goes. Returns when `shutdown`
 /// completes or `out` is closed, counting frames still pending as
 /// `shutdown_pending`, with the final counters.
+#[allow(clippy::too_many_arguments)]
 pub async fn run_receiver(
+    clock: Clock,
     socket: Arc<GroupSocket>,
     mut core: Receiver,
     position: watch::Receiver<GeoPos>,
@@ -327,20 +368,20 @@ pub async fn run_receiver(
     let sleep = tokio::time::sleep(std::time::Duration::from_secs(3600));
     tokio::pin!(sleep);
     loop {
-        if !deliver_due(&mut core, &out) {
+        if !deliver_due(&clock, &mut core, &out) {
             break;
         }
         counters.lock().rx.clone_from(core.counters());
         let wake = core.poll_timeout();
         if let Some(at) = wake {
-            sleep.as_mut().reset(deadline(at));
+            sleep.as_mut().reset(deadline(&clock, at));
         }
         tokio::select! {
             biased;
             () = &mut shutdown => break,
             r = socket.socket.recv_from(&mut buf) => {
                 match r {
-                    Ok((n, from)) => handle(&mut core, &position, &buf[..n], from),
+                    Ok((n, from)) => handle(&clock, &mut core, &position, &buf[..n], from),
                     Err(e) => {
                         core.count_recv_error();
                         tracing::warn!(error = %e, "multicast receive");
@@ -349,7 +390,7 @@ pub async fn run_receiver(
                 }
                 for _ in 1..RECV_BATCH {
                     match socket.socket.try_recv_from(&mut buf) {
-                        Ok((n, from)) => handle(&mut core, &position, &buf[..n], from),
+                        Ok((n, from)) => handle(&clock, &mut core, &position, &buf[..n], from),
                         Err(e) if e.kind() == io::ErrorKind::WouldBlock => break,
                         Err(e) => {
                             core.count_recv_error();
@@ -389,12 +430,24 @@ impl UdpTransport {
         model: RadioModel,
         position: watch::Receiver<GeoPos>,
     ) -> io::Result<Self> {
+        Self::spawn_with_clock(config, model, position, Clock::system())
+    }
+
+    /// As [`UdpTransport::spawn`], with delivery times on `clock` (for
+    /// `--time-scale`).
+    pub fn spawn_with_clock(
+        config: &TransportConfig,
+        model: RadioModel,
+        position: watch::Receiver<GeoPos>,
+        clock: Clock,
+    ) -> io::Result<Self> {
         let socket = Arc::new(GroupSocket::bind(config)?);
         let counters = SharedCounters::default();
         let (out, deliveries) = mpsc::channel(config.output_capacity.max(1));
         let (shutdown, stop) = oneshot::channel::<()>();
         let core = Receiver::new(model, config.max_pending);
         let task = tokio::spawn(run_receiver(
+            clock,
             Arc::clone(&socket),
             core,
             position,

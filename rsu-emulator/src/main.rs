@@ -1,0 +1,106 @@
+//! `rsu-emulator --role rsu|uav --scenario FILE`: a roadside unit, or an OBU
+//! on a UAV hovering over the back of queue, broadcasting QueueWarning (and,
+//! for the RSU, SpeedHarmonization) over the emulated DSRC link on UDP
+//! multicast, and logging the BSMs it hears. Exits at the end of the
+//! scenario or on SIGINT/SIGTERM, flushing its capture and printing what it
+//! sent, received and dropped.
+
+use std::io::BufWriter;
+use std::path::PathBuf;
+
+use anyhow::Context;
+use clap::Parser;
+use rsu_emulator::{Role, SenderNode};
+use v2x_link::driver::{drive, DriveConfig};
+use v2x_link::pcap::WsmPcapWriter;
+use v2x_link::Node;
+use v2x_scenario::cli::CommonArgs;
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "rsu-emulator",
+    version,
+    about = "RSU / UAV-borne OBU emulator on the emulated DSRC link"
+)]
+struct Args {
+    /// rsu: a fixed roadside unit; uav: the scenario's UAV-borne OBU.
+    #[arg(long, default_value = "rsu")]
+    role: Role,
+    /// Which `[[rsu]]` of the scenario (0-based) for `--role rsu`.
+    #[arg(long, default_value_t = 0)]
+    index: usize,
+    /// Write `sender.json` (what this node sent, heard and dropped) here.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    #[command(flatten)]
+    common: CommonArgs,
+}
+
+fn main() -> anyhow::Result<()> {
+    v2x_scenario::cli::init_logging();
+    let args = Args::parse();
+    let scenario = args.common.load()?;
+    let clock = args.common.clock()?;
+    let psid = scenario.run.psid;
+    let mut node = match args.role {
+        Role::Rsu => SenderNode::rsu(&scenario, args.index, clock.start, psid)
+            .with_context(|| format!("the scenario has no [[rsu]] number {}", args.index))?,
+        Role::Uav => {
+            SenderNode::uav(&scenario, clock.start, psid).context("the scenario has no [uav]")?
+        }
+    };
+    let pcap = match &args.common.pcap {
+        Some(path) => Some(WsmPcapWriter::new(BufWriter::new(
+            std::fs::File::create(path)
+                .with_context(|| format!("cannot create {}", path.display()))?,
+        ))?),
+        None => None,
+    };
+    let end = clock.start + std::time::Duration::from_secs_f64(scenario.run.duration_s);
+    tracing::info!(node = node.id().0, role = ?args.role, group = %args.common.group, port = args.common.port, "starting");
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()?;
+    let report = runtime.block_on(drive(
+        &mut node,
+        DriveConfig {
+            transport: args.common.transport(),
+            link: scenario.link.clone(),
+            seed: scenario.run.seed,
+            clock,
+            pcap,
+        },
+        |_| clock.now() >= end,
+        v2x_scenario::cli::shutdown_signal(),
+    ))?;
+    let stats = node.stats();
+    let heard: u64 = stats.bsms_heard.values().sum();
+    println!(
+        "rsu-emulator {:?} node {}: sent {} QueueWarning, {} SpeedHarmonization; heard {} BSMs from {} vehicle(s); received {}, dropped {} ({}); link {}",
+        args.role,
+        node.id().0,
+        stats.queue_warnings_sent,
+        stats.speed_harmonizations_sent,
+        heard,
+        stats.bsms_heard.len(),
+        stats.received,
+        stats.dropped.total(),
+        stats.dropped.summary(),
+        report.transport
+    );
+    if let Some(dir) = &args.out {
+        std::fs::create_dir_all(dir)?;
+        let json = serde_json::json!({
+            "id": node.id().0,
+            "role": format!("{:?}", args.role).to_lowercase(),
+            "stats": stats,
+            "link": report.transport.to_string(),
+            "pcap_frames": report.pcap_frames,
+        });
+        std::fs::write(
+            dir.join("sender.json"),
+            serde_json::to_string_pretty(&json)? + "\n",
+        )?;
+    }
+    Ok(())
+}

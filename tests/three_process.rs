@@ -1,0 +1,242 @@
+//! The system as separate processes: `rsu-emulator --role rsu`,
+//! `rsu-emulator --role uav` and `obu-agent` on quick.toml over UDP
+//! multicast, inside a private network namespace the test makes itself
+//! (`unshare -rn`, then `lo` up), so no datagram can leave the machine.
+//!
+//! The emulator binaries are built by `cargo test --workspace` (their
+//! packages have integration tests) next to the `v2x` binary.
+
+#[path = "../v2x-link/tests/common/netns.rs"]
+mod netns;
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
+
+use serde_json::Value;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn sibling_bin(name: &str) -> PathBuf {
+    let v2x = PathBuf::from(env!("CARGO_BIN_EXE_v2x"));
+    let path = v2x.with_file_name(name);
+    assert!(
+        path.exists(),
+        "{} is missing: run `cargo test --workspace`, which builds the emulator binaries",
+        path.display()
+    );
+    path
+}
+
+fn in_netns(name: &str, body: impl FnOnce()) {
+    if netns::inside() {
+        netns::assert_private();
+        body();
+    } else {
+        assert!(
+            netns::reexec(&["--exact", name, "--nocapture", "--test-threads=1"]),
+            "the namespaced run of {name} failed (see its output above)"
+        );
+    }
+}
+
+/// Waits for `child` at most `limit`; kills it (we started it) on timeout.
+fn wait(mut child: Child, what: &str, limit: Duration) -> std::process::ExitStatus {
+    let deadline = std::time::Instant::now() + limit;
+    loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            return status;
+        }
+        if std::time::Instant::now() > deadline {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("{what} did not finish within {limit:?}");
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+struct Run {
+    metrics: Value,
+    pcaps: Vec<PathBuf>,
+    logs: String,
+}
+
+/// Runs the three processes on quick.toml at `--time-scale` `scale` with
+/// `sets`, all in `dir`.
+fn three_processes(dir: &Path, scale: f64, sets: &[&str]) -> Run {
+    let start_at = SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .unwrap()
+        .as_millis() as u64
+        + 800;
+    let common = |cmd: &mut Command| {
+        cmd.current_dir(root())
+            .args([
+                "--scenario",
+                "scenarios/quick.toml",
+                "--time-scale",
+                &scale.to_string(),
+            ])
+            .args(["--start-at", &start_at.to_string()]);
+        for s in sets {
+            cmd.args(["--set", s]);
+        }
+    };
+    let spawn = |bin: &str, extra: &[&str], name: &str| {
+        let mut cmd = Command::new(sibling_bin(bin));
+        cmd.args(extra);
+        common(&mut cmd);
+        cmd.arg("--pcap").arg(dir.join(format!("{name}.pcap")));
+        cmd.arg("--out").arg(dir.join(name));
+        cmd.stdout(std::fs::File::create(dir.join(format!("{name}.out"))).unwrap());
+        cmd.stderr(std::fs::File::create(dir.join(format!("{name}.log"))).unwrap());
+        cmd.stdin(Stdio::null());
+        cmd.spawn()
+            .unwrap_or_else(|e| panic!("starting {bin}: {e}"))
+    };
+    let rsu = spawn("rsu-emulator", &["--role", "rsu"], "rsu");
+    let uav = spawn("rsu-emulator", &["--role", "uav"], "uav");
+    let obu = spawn("obu-agent", &[], "obu");
+    // quick.toml lasts 110 s of scenario time.
+    let limit = Duration::from_secs_f64(110.0 / scale + 60.0);
+    let obu_status = wait(obu, "obu-agent", limit);
+    let rsu_status = wait(rsu, "rsu-emulator --role rsu", limit);
+    let uav_status = wait(uav, "rsu-emulator --role uav", limit);
+    let mut logs = String::new();
+    for name in ["rsu", "uav", "obu"] {
+        for ext in ["out", "log"] {
+            let text =
+                std::fs::read_to_string(dir.join(format!("{name}.{ext}"))).unwrap_or_default();
+            logs.push_str(&format!("--- {name}.{ext}\n{text}"));
+        }
+    }
+    assert!(
+        obu_status.success(),
+        "obu-agent failed: {obu_status}\n{logs}"
+    );
+    assert!(
+        rsu_status.success(),
+        "rsu-emulator rsu failed: {rsu_status}\n{logs}"
+    );
+    assert!(
+        uav_status.success(),
+        "rsu-emulator uav failed: {uav_status}\n{logs}"
+    );
+    let metrics: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("obu/metrics.json")).unwrap())
+            .unwrap();
+    Run {
+        metrics,
+        pcaps: ["rsu", "uav", "obu"]
+            .iter()
+            .map(|n| dir.join(format!("{n}.pcap")))
+            .collect(),
+        logs,
+    }
+}
+
+fn tshark_protocols(pcap: &Path) -> Vec<String> {
+    let out = Command::new("tshark")
+        .arg("-r")
+        .arg(pcap)
+        .args(["-T", "fields", "-e", "frame.protocols"])
+        .output()
+        .expect("tshark must be installed (.ci/run installs it)");
+    assert!(
+        out.status.success(),
+        "tshark: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout)
+        .unwrap()
+        .lines()
+        .map(str::to_owned)
+        .collect()
+}
+
+#[test]
+fn three_processes_on_a_lossy_link_meet_the_queue() {
+    in_netns("three_processes_on_a_lossy_link_meet_the_queue", || {
+        let dir = tempfile::tempdir().unwrap();
+        let run = three_processes(dir.path(), 10.0, &["link.loss=0.2"]);
+        let m = &run.metrics;
+        let senders = &m["messages"]["senders"];
+        for (id, kind) in [("1", "rsu"), ("2", "uav_obu")] {
+            let s = &senders[id];
+            assert_eq!(s["kind"], kind, "sender {id}: {m:#}\n{}", run.logs);
+            assert!(
+                s["accepted"].as_u64().unwrap_or(0) > 100,
+                "sender {id}: {s:#}"
+            );
+            assert!(s["age_ms_p99"].as_f64().is_some(), "sender {id}: {s:#}");
+        }
+        assert!(
+            m["activation_time_s"].is_number(),
+            "DSH never activated: {m:#}\n{}",
+            run.logs
+        );
+        let v_boq = m["speed_at_boq_mps"]
+            .as_f64()
+            .expect("the car reached the BOQ");
+        assert!((v_boq - 5.0).abs() < 1.0, "speed at the BOQ {v_boq} m/s");
+        // The 20 % loss was applied by the receivers' link models.
+        let out = std::fs::read_to_string(dir.path().join("obu.out")).unwrap();
+        assert!(out.contains("random_loss="), "{out}");
+        for pcap in &run.pcaps {
+            let protocols = tshark_protocols(pcap);
+            assert!(
+                protocols.len() > 100,
+                "{}: {} frames",
+                pcap.display(),
+                protocols.len()
+            );
+            for p in &protocols {
+                assert_eq!(
+                    p,
+                    "radiotap:wlan_radio:wlan:llc:wsmp:ieee1609dot2",
+                    "{}",
+                    pcap.display()
+                );
+            }
+        }
+    });
+}
+
+#[test]
+fn three_processes_agree_with_v2x_run_on_activation() {
+    in_netns("three_processes_agree_with_v2x_run_on_activation", || {
+        let dir = tempfile::tempdir().unwrap();
+        let run = three_processes(dir.path(), 10.0, &[]);
+        let separate = run.metrics["activation_distance_m"]
+            .as_f64()
+            .unwrap_or_else(|| panic!("no activation: {}", run.logs));
+        let out = dir.path().join("v2x-run");
+        let status = Command::new(env!("CARGO_BIN_EXE_v2x"))
+            .current_dir(root())
+            .args(["run", "scenarios/quick.toml", "--out"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert!(
+            status.status.success(),
+            "{}",
+            String::from_utf8_lossy(&status.stderr)
+        );
+        let profile = "single-sigmoid"; // quick.toml's dsh.profile
+        let m: Value = serde_json::from_str(
+            &std::fs::read_to_string(out.join(profile).join("metrics.json")).unwrap(),
+        )
+        .unwrap();
+        let in_process = m["activation_distance_m"].as_f64().unwrap();
+        // One broadcast interval (100 ms) of travel at the activation speed.
+        let v0 = m["activation_speed_mps"].as_f64().unwrap();
+        let tolerance = v0 * 0.1;
+        assert!(
+            (separate - in_process).abs() <= tolerance,
+            "activation {separate} m (three processes) vs {in_process} m (v2x run), tolerance {tolerance} m"
+        );
+    });
+}

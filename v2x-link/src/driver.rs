@@ -1,0 +1,142 @@
+//! The tokio driver that runs one sans-IO [`Node`] on the UDP multicast
+//! transport and the (optionally scaled) system clock: the production twin
+//! of the in-process runner. One loop, as the style guide has it: sleep until
+//! the node's `poll_timeout()` or a delivery, then `handle_*`, then drain
+//! `poll_transmit`.
+
+use std::future::Future;
+use std::io::{self, Write};
+use std::time::Duration;
+
+use tokio::sync::watch;
+
+use crate::frame::{LinkFrame, LinkFrameRepr};
+use crate::model::RadioModel;
+use crate::node::Node;
+use crate::pcap::{RadioMeta, WsmPcapWriter};
+use crate::transport::{Clock, Counters, TransportConfig, UdpTransport};
+use crate::types::NodeId;
+use crate::LinkConfig;
+
+/// How to run a node.
+#[derive(Debug)]
+pub struct DriveConfig<W: Write> {
+    /// Group, port, interface.
+    pub transport: TransportConfig,
+    /// The receiver-side radio model's `[link]` table.
+    pub link: LinkConfig,
+    /// Seed of the radio model.
+    pub seed: u64,
+    /// The emulation clock; `clock.start` is the scenario's time zero.
+    pub clock: Clock,
+    /// Capture of what the node sends and receives, if wanted.
+    pub pcap: Option<WsmPcapWriter<W>>,
+}
+
+/// What the driver saw.
+#[derive(Debug, Clone, Default)]
+pub struct DriveReport {
+    /// The transport's counters (sent, received, delivered, dropped by reason).
+    pub transport: Counters,
+    /// Frames written to the capture.
+    pub pcap_frames: u64,
+}
+
+fn mac(id: NodeId) -> [u8; 6] {
+    let b = id.0.to_be_bytes();
+    [0x02, 0x00, b[0], b[1], b[2], b[3]]
+}
+
+/// Runs `node` until `shutdown` completes or `done(node)` turns true.
+/// Errors are only those of setting the transport up; send failures and bad
+/// input are counted and logged.
+pub async fn drive<N: Node, W: Write>(
+    node: &mut N,
+    mut cfg: DriveConfig<W>,
+    done: impl Fn(&N) -> bool,
+    shutdown: impl Future<Output = ()>,
+) -> io::Result<DriveReport> {
+    let clock = cfg.clock;
+    let model = RadioModel::new(&cfg.link, cfg.seed, node.id(), clock.start)
+        .map_err(|e| io::Error::new(io::ErrorKind::InvalidInput, e.to_string()))?;
+    let (position_tx, position_rx) = watch::channel(node.position());
+    let mut transport = UdpTransport::spawn_with_clock(&cfg.transport, model, position_rx, clock)?;
+    let mut pcap_frames = 0u64;
+    let mut pcap_failed = false;
+    let mut frame_buf = Vec::with_capacity(2048);
+    tokio::pin!(shutdown);
+    loop {
+        let now = clock.now();
+        if node.poll_timeout().is_some_and(|t| t <= now) {
+            node.handle_timeout(now);
+            let _ = position_tx.send(node.position());
+        }
+        while let Some(frame) = node.poll_transmit(now) {
+            let Ok(view) = LinkFrame::new_checked(&frame[..]) else {
+                tracing::error!(node = node.id().0, "node produced an invalid link frame");
+                continue;
+            };
+            let meta = view.meta();
+            if let Some(w) = cfg.pcap.as_mut().filter(|_| !pcap_failed) {
+                let radio = RadioMeta {
+                    channel: meta.channel,
+                    signal_dbm: meta.tx_power_dbm.round().clamp(-128.0, 127.0) as i8,
+                    source: mac(meta.sender),
+                };
+                match w.write_wsm(
+                    Duration::from_micros(meta.tx_time.micros()),
+                    &radio,
+                    view.payload(),
+                ) {
+                    Ok(()) => pcap_frames += 1,
+                    Err(e) => {
+                        pcap_failed = true;
+                        tracing::error!(error = %e, "pcap write failed; capture stopped");
+                    }
+                }
+            }
+            // Send failures are counted by the transport.
+            let _ = transport.send(&meta, view.payload()).await;
+        }
+        if done(node) {
+            break;
+        }
+        let sleep_for = node
+            .poll_timeout()
+            .map_or(Duration::from_secs(3600), |t| clock.wall_until(t));
+        tokio::select! {
+            biased;
+            () = &mut shutdown => break,
+            delivered = transport.recv() => {
+                let Some(d) = delivered else { break };
+                frame_buf.clear();
+                LinkFrameRepr { meta: d.meta }.emit(&d.wsm, &mut frame_buf);
+                node.handle_datagram(clock.now(), &frame_buf, d.rx_power_dbm);
+                if let Some(w) = cfg.pcap.as_mut().filter(|_| !pcap_failed) {
+                    let radio = RadioMeta {
+                        channel: d.meta.channel,
+                        signal_dbm: d.rx_power_dbm.unwrap_or(d.meta.tx_power_dbm).round().clamp(-128.0, 127.0) as i8,
+                        source: mac(d.meta.sender),
+                    };
+                    match w.write_wsm(Duration::from_micros(d.at.micros()), &radio, &d.wsm) {
+                        Ok(()) => pcap_frames += 1,
+                        Err(e) => {
+                            pcap_failed = true;
+                            tracing::error!(error = %e, "pcap write failed; capture stopped");
+                        }
+                    }
+                }
+            }
+            () = tokio::time::sleep(sleep_for) => {}
+        }
+    }
+    let counters = transport.close().await;
+    if let Some(w) = cfg.pcap.take() {
+        let mut inner = w.into_inner();
+        inner.flush()?;
+    }
+    Ok(DriveReport {
+        transport: counters,
+        pcap_frames,
+    })
+}

@@ -1,0 +1,118 @@
+//! The flags every emulator process shares (DESIGN.md section 6): scenario,
+//! overrides, multicast group, interface, port, capture, time scale and the
+//! common epoch.
+
+use std::net::Ipv4Addr;
+use std::path::PathBuf;
+
+use v2x_link::transport::{Clock, TransportConfig, DEFAULT_GROUP, DEFAULT_PORT};
+use v2x_link::Instant;
+
+use crate::Scenario;
+
+/// Flags shared by `rsu-emulator` and `obu-agent`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct CommonArgs {
+    /// Scenario file (TOML).
+    #[arg(long)]
+    pub scenario: PathBuf,
+    /// Override a scenario field by dotted path, e.g. `--set link.loss=0.2`
+    /// (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Multicast group (239.255.0.0/16 is organisation-local).
+    #[arg(long, default_value_t = DEFAULT_GROUP)]
+    pub group: Ipv4Addr,
+    /// Interface address to join and send on; 127.0.0.1 keeps everything on
+    /// this host.
+    #[arg(long, default_value_t = Ipv4Addr::LOCALHOST)]
+    pub iface: Ipv4Addr,
+    /// UDP port.
+    #[arg(long, default_value_t = DEFAULT_PORT)]
+    pub port: u16,
+    /// Write what this node sends and receives (after the link model) here.
+    #[arg(long)]
+    pub pcap: Option<PathBuf>,
+    /// Scenario seconds per wall second (run faster than real time).
+    #[arg(long, default_value_t = 1.0)]
+    pub time_scale: f64,
+    /// Scenario time zero as Unix milliseconds, shared by all processes of a
+    /// run so that they agree on scenario time. Default: now.
+    #[arg(long, value_name = "UNIX_MS")]
+    pub start_at: Option<u64>,
+}
+
+impl CommonArgs {
+    /// Loads the scenario with the overrides.
+    pub fn load(&self) -> anyhow::Result<Scenario> {
+        Scenario::load(&self.scenario, &self.set)
+    }
+
+    /// The transport configuration.
+    pub fn transport(&self) -> TransportConfig {
+        TransportConfig {
+            group: self.group,
+            port: self.port,
+            iface: self.iface,
+            ..TransportConfig::default()
+        }
+    }
+
+    /// The emulation clock: `--start-at` (or now) and `--time-scale`.
+    pub fn clock(&self) -> anyhow::Result<Clock> {
+        if !(self.time_scale.is_finite() && self.time_scale > 0.0) {
+            anyhow::bail!(
+                "--time-scale must be a positive number, got {}",
+                self.time_scale
+            );
+        }
+        let start = match self.start_at {
+            Some(ms) => Instant::from_millis(ms),
+            None => v2x_link::transport::unix_now(),
+        };
+        Ok(Clock {
+            start,
+            scale: self.time_scale,
+        })
+    }
+}
+
+/// Logs to stderr, filtered by `RUST_LOG` (default `info`); `V2X_LOG_JSON=1`
+/// prints one JSON object per event.
+pub fn init_logging() {
+    use tracing_subscriber::EnvFilter;
+    let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info"));
+    let builder = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr);
+    if std::env::var_os("V2X_LOG_JSON").is_some() {
+        builder.json().init();
+    } else {
+        builder.init();
+    }
+}
+
+/// Completes on SIGINT (Ctrl-C) or SIGTERM.
+pub async fn shutdown_signal() {
+    #[cfg(unix)]
+    {
+        use tokio::signal::unix::{signal, SignalKind};
+        let mut term = match signal(SignalKind::terminate()) {
+            Ok(s) => s,
+            Err(e) => {
+                tracing::warn!(error = %e, "cannot listen for SIGTERM");
+                let _ = tokio::signal::ctrl_c().await;
+                return;
+            }
+        };
+        tokio::select! {
+            _ = tokio::signal::ctrl_c() => {}
+            _ = term.recv() => {}
+        }
+        tracing::info!("shutting down");
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = tokio::signal::ctrl_c().await;
+    }
+}
