@@ -41,6 +41,9 @@ pub enum InputKind {
     Bin,
     /// Per line, hex or base64 of a WSM (WSMP + 1609.2) or of bare Ieee1609Dot2Data.
     Wsm,
+    /// A pcap file of radiotap + 802.11 + LLC/SNAP + WSM frames (what the
+    /// emulators capture); one output line per frame, with its `time_s`.
+    Pcap,
 }
 
 /// Arguments of `v2x decode`.
@@ -216,7 +219,7 @@ fn unwrap(bytes: &[u8]) -> Result<(&[u8], Wrapping), LineError> {
 }
 
 fn decode_bytes(bytes: &[u8], kind: InputKind, format: Format) -> Result<Value, LineError> {
-    let wrapped = kind == InputKind::Wsm || (kind == InputKind::Auto && looks_wrapped(bytes));
+    let wrapped = matches!(kind, InputKind::Wsm | InputKind::Pcap) || (kind == InputKind::Auto && looks_wrapped(bytes));
     let (frame, wrapping) = if wrapped {
         let (frame, w) = unwrap(bytes)?;
         (frame, Some(w))
@@ -274,6 +277,31 @@ pub fn decode_stream(
     format: Format,
 ) -> anyhow::Result<Summary> {
     let mut summary = Summary::default();
+    if kind == InputKind::Pcap {
+        let mut reader = pcap_file::pcap::PcapReader::new(input).context("not a pcap file")?;
+        let mut number = 0;
+        while let Some(packet) = reader.next_packet() {
+            number += 1;
+            let result = packet
+                .map_err(|e| LineError::new("input", format!("pcap: {e}")))
+                .and_then(|p| {
+                    let time_s = p.timestamp.as_secs_f64();
+                    let wsm = v2x_link::pcap::wsm_from_radiotap(&p.data)
+                        .map_err(|e| LineError::new("capture", e.to_string()))?;
+                    let mut value = decode_bytes(wsm, InputKind::Wsm, format)?;
+                    if let Some(obj) = value.as_object_mut() {
+                        obj.insert("time_s".into(), json!(time_s));
+                    }
+                    Ok(value)
+                });
+            let stop = result.as_ref().is_err_and(|e| e.message.starts_with("pcap:"));
+            record(&mut summary, out, result, number)?;
+            if stop {
+                break;
+            }
+        }
+        return Ok(summary);
+    }
     if kind == InputKind::Bin {
         let mut bytes = Vec::new();
         input.read_to_end(&mut bytes).context("reading input")?;

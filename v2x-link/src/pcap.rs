@@ -67,6 +67,48 @@ pub fn frame_wsm(meta: &RadioMeta, sequence: u16, wsm: &[u8], out: &mut Vec<u8>)
     out.extend_from_slice(wsm);
 }
 
+/// Why a captured frame holds no WSM.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum CaptureError {
+    /// Shorter than the headers it announces.
+    #[error("captured frame truncated in the {0}")]
+    Truncated(&'static str),
+    /// An 802.11 frame that is not a data frame.
+    #[error("not an 802.11 data frame (frame control {0:#06x})")]
+    NotData(u16),
+    /// A data frame with another EtherType.
+    #[error("LLC/SNAP EtherType {0:#06x} is not WSMP")]
+    NotWsmp(u16),
+}
+
+/// The WSM inside a captured radiotap + 802.11 + LLC/SNAP frame (the inverse
+/// of [`frame_wsm`]; also reads plain, non-QoS data frames).
+pub fn wsm_from_radiotap(frame: &[u8]) -> Result<&[u8], CaptureError> {
+    let rt_len = frame
+        .get(2..4)
+        .map(|b| usize::from(u16::from_le_bytes([b[0], b[1]])))
+        .ok_or(CaptureError::Truncated("radiotap header"))?;
+    let wlan = frame.get(rt_len..).ok_or(CaptureError::Truncated("radiotap header"))?;
+    let fc = wlan
+        .get(..2)
+        .map(|b| u16::from_be_bytes([b[0], b[1]]))
+        .ok_or(CaptureError::Truncated("802.11 header"))?;
+    // Type (bits 2-3 of the first octet) must be data (2); subtype bit 3 is QoS.
+    if (wlan[0] >> 2) & 0x3 != 2 {
+        return Err(CaptureError::NotData(fc));
+    }
+    let header_len = if wlan[0] & 0x80 != 0 { 26 } else { 24 };
+    let llc = wlan.get(header_len..).ok_or(CaptureError::Truncated("802.11 header"))?;
+    let ethertype = llc
+        .get(6..8)
+        .map(|b| u16::from_be_bytes([b[0], b[1]]))
+        .ok_or(CaptureError::Truncated("LLC/SNAP header"))?;
+    if llc[..3] != [0xAA, 0xAA, 0x03] || ethertype != ETHERTYPE_WSMP {
+        return Err(CaptureError::NotWsmp(ethertype));
+    }
+    Ok(&llc[8..])
+}
+
 /// Writes WSMs to a pcap stream with link type IEEE802_11_RADIOTAP.
 #[derive(Debug)]
 pub struct WsmPcapWriter<W: Write> {
@@ -106,6 +148,14 @@ impl<W: Write> WsmPcapWriter<W> {
     }
 
     /// Finishes the capture and returns the underlying writer.
+    ///
+    /// ```
+    /// # use v2x_link::pcap::*;
+    /// let meta = RadioMeta { channel: 172, signal_dbm: -70, source: [2, 0, 0, 0, 0, 1] };
+    /// let mut frame = Vec::new();
+    /// frame_wsm(&meta, 7, &[0x03, 0x00, 0x20, 0x00], &mut frame);
+    /// assert_eq!(wsm_from_radiotap(&frame), Ok(&[0x03, 0x00, 0x20, 0x00][..]));
+    /// ```
     pub fn into_inner(self) -> W {
         self.writer.into_writer()
     }
