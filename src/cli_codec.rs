@@ -219,7 +219,8 @@ fn unwrap(bytes: &[u8]) -> Result<(&[u8], Wrapping), LineError> {
 }
 
 fn decode_bytes(bytes: &[u8], kind: InputKind, format: Format) -> Result<Value, LineError> {
-    let wrapped = matches!(kind, InputKind::Wsm | InputKind::Pcap) || (kind == InputKind::Auto && looks_wrapped(bytes));
+    let wrapped = matches!(kind, InputKind::Wsm | InputKind::Pcap)
+        || (kind == InputKind::Auto && looks_wrapped(bytes));
     let (frame, wrapping) = if wrapped {
         let (frame, w) = unwrap(bytes)?;
         (frame, Some(w))
@@ -294,7 +295,9 @@ pub fn decode_stream(
                     }
                     Ok(value)
                 });
-            let stop = result.as_ref().is_err_and(|e| e.message.starts_with("pcap:"));
+            let stop = result
+                .as_ref()
+                .is_err_and(|e| e.message.starts_with("pcap:"));
             record(&mut summary, out, result, number)?;
             if stop {
                 break;

@@ -211,9 +211,17 @@ fn decode_reads_the_sample_captures() {
     for node in ["obu-100", "rsu-1", "uav-2"] {
         let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!("pcaps/{node}.pcap"));
         let out = v2x(&["decode", "--input", "pcap", path.to_str().unwrap()], b"");
-        assert!(out.status.success(), "{node}: {}", String::from_utf8_lossy(&out.stdout));
+        assert!(
+            out.status.success(),
+            "{node}: {}",
+            String::from_utf8_lossy(&out.stdout)
+        );
         let lines = json_lines(&out);
-        let tshark = Command::new("tshark").arg("-r").arg(&path).output().expect("tshark");
+        let tshark = Command::new("tshark")
+            .arg("-r")
+            .arg(&path)
+            .output()
+            .expect("tshark");
         let frames = String::from_utf8_lossy(&tshark.stdout).lines().count();
         assert_eq!(lines.len(), frames, "{node}: one line per captured frame");
         let mut times = Vec::new();
@@ -222,8 +230,15 @@ fn decode_reads_the_sample_captures() {
             assert_eq!(l["psid"], 32);
             times.push(l["time_s"].as_f64().unwrap());
         }
-        assert!(times.windows(2).all(|w| w[0] <= w[1]), "{node}: capture in time order");
-        let types: std::collections::BTreeSet<&str> = lines.iter().map(|l| l["type"].as_str().unwrap()).collect();
-        assert!(types.contains("BasicSafetyMessage") && types.contains("QueueWarning"), "{node}: {types:?}");
+        assert!(
+            times.windows(2).all(|w| w[0] <= w[1]),
+            "{node}: capture in time order"
+        );
+        let types: std::collections::BTreeSet<&str> =
+            lines.iter().map(|l| l["type"].as_str().unwrap()).collect();
+        assert!(
+            types.contains("BasicSafetyMessage") && types.contains("QueueWarning"),
+            "{node}: {types:?}"
+        );
     }
 }

@@ -18,7 +18,11 @@ fn v2x_run(out: &Path, extra: &[&str]) {
         .args(extra)
         .output()
         .unwrap();
-    assert!(status.status.success(), "{}", String::from_utf8_lossy(&status.stderr));
+    assert!(
+        status.status.success(),
+        "{}",
+        String::from_utf8_lossy(&status.stderr)
+    );
 }
 
 fn files(dir: &Path) -> Vec<PathBuf> {
@@ -38,17 +42,29 @@ fn files(dir: &Path) -> Vec<PathBuf> {
 #[test]
 fn same_seed_same_bytes_and_another_seed_differs() {
     let tmp = tempfile::tempdir().unwrap();
-    let (a, b, c) = (tmp.path().join("a"), tmp.path().join("b"), tmp.path().join("c"));
+    let (a, b, c) = (
+        tmp.path().join("a"),
+        tmp.path().join("b"),
+        tmp.path().join("c"),
+    );
     let lossy = ["--set", "link.loss=0.3"];
     v2x_run(&a, &lossy);
     v2x_run(&b, &lossy);
     v2x_run(&c, &["--set", "link.loss=0.3", "--set", "run.seed=2"]);
     let fa = files(&a);
-    assert!(fa.iter().any(|p| p.extension().is_some_and(|e| e == "pcap")), "{fa:?}");
+    assert!(
+        fa.iter()
+            .any(|p| p.extension().is_some_and(|e| e == "pcap")),
+        "{fa:?}"
+    );
     assert_eq!(fa.len(), files(&b).len());
     for f in &fa {
         let rel = f.strip_prefix(&a).unwrap();
-        assert!(std::fs::read(f).unwrap() == std::fs::read(b.join(rel)).unwrap(), "{} differs between identical runs", rel.display());
+        assert!(
+            std::fs::read(f).unwrap() == std::fs::read(b.join(rel)).unwrap(),
+            "{} differs between identical runs",
+            rel.display()
+        );
     }
     let pcap = Path::new("step/pcap/obu-100.pcap");
     assert!(
@@ -61,7 +77,10 @@ fn same_seed_same_bytes_and_another_seed_differs() {
 fn captures_and_counters_of_an_emulated_run() {
     let tmp = tempfile::tempdir().unwrap();
     v2x_run(tmp.path(), &[]);
-    let m: Value = serde_json::from_str(&std::fs::read_to_string(tmp.path().join("step/metrics.json")).unwrap()).unwrap();
+    let m: Value = serde_json::from_str(
+        &std::fs::read_to_string(tmp.path().join("step/metrics.json")).unwrap(),
+    )
+    .unwrap();
     let senders = &m["messages"]["senders"];
     assert_eq!(senders["1"]["kind"], "rsu");
     assert_eq!(senders["2"]["kind"], "uav_obu");
@@ -83,7 +102,10 @@ fn captures_and_counters_of_an_emulated_run() {
         let lines: Vec<&str> = text.lines().collect();
         assert!(lines.len() > 100, "{node}: {} frames", lines.len());
         for l in lines {
-            assert_eq!(l, "radiotap:wlan_radio:wlan:llc:wsmp:ieee1609dot2\t0x00000020", "{node}");
+            assert_eq!(
+                l, "radiotap:wlan_radio:wlan:llc:wsmp:ieee1609dot2\t0x00000020",
+                "{node}"
+            );
         }
     }
 }
@@ -92,7 +114,10 @@ fn captures_and_counters_of_an_emulated_run() {
 fn ideal_link_bypasses_the_nodes() {
     let tmp = tempfile::tempdir().unwrap();
     v2x_run(tmp.path(), &["--set", "link.model=ideal"]);
-    let m: Value = serde_json::from_str(&std::fs::read_to_string(tmp.path().join("step/metrics.json")).unwrap()).unwrap();
+    let m: Value = serde_json::from_str(
+        &std::fs::read_to_string(tmp.path().join("step/metrics.json")).unwrap(),
+    )
+    .unwrap();
     assert!(m.get("messages").is_none(), "{m:#}");
     assert!(!tmp.path().join("step/pcap").exists());
     assert!(m["activation_time_s"].is_number());

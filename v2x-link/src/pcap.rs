@@ -88,7 +88,9 @@ pub fn wsm_from_radiotap(frame: &[u8]) -> Result<&[u8], CaptureError> {
         .get(2..4)
         .map(|b| usize::from(u16::from_le_bytes([b[0], b[1]])))
         .ok_or(CaptureError::Truncated("radiotap header"))?;
-    let wlan = frame.get(rt_len..).ok_or(CaptureError::Truncated("radiotap header"))?;
+    let wlan = frame
+        .get(rt_len..)
+        .ok_or(CaptureError::Truncated("radiotap header"))?;
     let fc = wlan
         .get(..2)
         .map(|b| u16::from_be_bytes([b[0], b[1]]))
@@ -98,7 +100,9 @@ pub fn wsm_from_radiotap(frame: &[u8]) -> Result<&[u8], CaptureError> {
         return Err(CaptureError::NotData(fc));
     }
     let header_len = if wlan[0] & 0x80 != 0 { 26 } else { 24 };
-    let llc = wlan.get(header_len..).ok_or(CaptureError::Truncated("802.11 header"))?;
+    let llc = wlan
+        .get(header_len..)
+        .ok_or(CaptureError::Truncated("802.11 header"))?;
     let ethertype = llc
         .get(6..8)
         .map(|b| u16::from_be_bytes([b[0], b[1]]))
