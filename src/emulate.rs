@@ -4,11 +4,13 @@
 //! nodes are stepped in a fixed order and every random draw is seeded from
 //! the scenario, so the same scenario and seed give the same bytes.
 
-use std::collections::{BTreeMap, HashMap};
+use std::cmp::Reverse;
+use std::collections::{BTreeMap, BinaryHeap, HashMap};
 use std::time::Duration;
 
 use anyhow::Context;
 use dsh::{Metrics, Profile, Sample};
+use obu_agent::background::{BackgroundStats, BackgroundVehicle};
 use obu_agent::{MessageStats, ObuNode};
 use rsu_emulator::{Role, SenderNode, SenderStats};
 use v2x_link::pcap::{RadioMeta, WsmPcapWriter};
@@ -48,6 +50,21 @@ pub struct Emulation {
     /// pcap bytes per node name (`obu-100`, `rsu-1`, `uav-2`): what it sent
     /// and what it received after the link model.
     pub pcaps: BTreeMap<String, Vec<u8>>,
+    /// Per sender id: scenario time (s) of the first frame it transmitted
+    /// while the ego stood within the radio model's maximum range
+    /// ([`v2x_link::RadioModel::max_range_m`]: `link.range_m` for unit-disk)
+    /// of the transmitter, with the positions the medium used. For unit-disk
+    /// that is the first frame that would have reached the OBU had no loss
+    /// process or outage dropped it ("first possible reception", by transmit
+    /// time); absent if the ego was never in range.
+    pub first_in_range_s: BTreeMap<u32, f64>,
+    /// Per sender id: frames it transmitted while the ego was within that
+    /// range (the denominator of an in-range delivery ratio).
+    pub in_range_frames: BTreeMap<u32, u64>,
+    /// The `[traffic]` background cars' counts summed over all of them;
+    /// `None` without a `[traffic]` table. The cars have no pcaps and are not
+    /// in `first_in_range_s` / `in_range_frames`.
+    pub traffic: Option<BackgroundStats>,
 }
 
 #[derive(Debug)]
@@ -117,6 +134,16 @@ pub fn emulate(scenario: &Scenario, profile: Profile, pcap: bool) -> anyhow::Res
         v2x_codec::PSID_BSM,
     )));
     let ego = nodes.len() - 1;
+    // Background cars ([traffic]) sit beside `nodes` with a timer heap, so a
+    // step costs O(log n) in their number rather than a scan of all of them.
+    let mut traffic = BackgroundVehicle::platoon(scenario, epoch);
+    let mut traffic_index = HashMap::new();
+    let mut traffic_timers = BinaryHeap::new();
+    for (k, car) in traffic.iter().enumerate() {
+        medium.add_node(car.id(), car.position())?;
+        traffic_index.insert(car.id(), k);
+        traffic_timers.extend(car.poll_timeout().map(|t| Reverse((t, k))));
+    }
     let mut index = HashMap::new();
     let mut pcaps = Vec::new();
     for (i, n) in nodes.iter_mut().enumerate() {
@@ -129,6 +156,12 @@ pub fn emulate(scenario: &Scenario, profile: Profile, pcap: bool) -> anyhow::Res
             None
         });
     }
+    let reach_m = v2x_link::RadioModel::new(&scenario.link, scenario.run.seed, EGO_ID, epoch)
+        .context("link")?
+        .max_range_m()
+        + v2x_link::model::DISTANCE_EPSILON_M;
+    let mut first_in_range_s = BTreeMap::new();
+    let mut in_range_frames: BTreeMap<u32, u64> = BTreeMap::new();
     let channel = scenario.link.channel;
     let tx_power = scenario.link.tx_power_dbm.round().clamp(-128.0, 127.0) as i8;
     loop {
@@ -142,9 +175,14 @@ pub fn emulate(scenario: &Scenario, profile: Profile, pcap: bool) -> anyhow::Res
             .iter_mut()
             .filter_map(|n| n.node().poll_timeout())
             .chain(medium.poll_timeout())
+            .chain(traffic_timers.peek().map(|Reverse((t, _))| *t))
             .min();
         let Some(now) = next else { break };
         while let Some(d) = medium.poll_delivery(now) {
+            if let Some(&k) = traffic_index.get(&d.rx) {
+                traffic[k].handle_datagram(now, &d.frame, d.rx_power_dbm);
+                continue;
+            }
             let i = index[&d.rx];
             nodes[i]
                 .node()
@@ -175,8 +213,33 @@ pub fn emulate(scenario: &Scenario, profile: Profile, pcap: bool) -> anyhow::Res
                     };
                     w.write_wsm(Duration::from_micros(now.micros()), &meta, wsm)?;
                 }
+                if i != ego {
+                    let tx = v2x_link::LinkFrame::new_checked(&frame[..])?.meta();
+                    let in_range = medium
+                        .position(EGO_ID)
+                        .is_some_and(|p| tx.position.distance_m(&p) <= reach_m);
+                    if in_range {
+                        *in_range_frames.entry(tx.sender.0).or_default() += 1;
+                        first_in_range_s
+                            .entry(tx.sender.0)
+                            .or_insert_with(|| now.saturating_since(epoch).as_secs_f64());
+                    }
+                }
                 medium.transmit(now, frame)?;
             }
+        }
+        while let Some(&Reverse((t, k))) = traffic_timers.peek() {
+            if t > now {
+                break;
+            }
+            traffic_timers.pop();
+            let car = &mut traffic[k];
+            car.handle_timeout(now);
+            medium.set_position(car.id(), car.position())?;
+            while let Some(frame) = car.poll_transmit(now) {
+                medium.transmit(now, frame)?;
+            }
+            traffic_timers.extend(car.poll_timeout().map(|t| Reverse((t, k))));
         }
     }
     let mut senders = Vec::new();
@@ -207,5 +270,14 @@ pub fn emulate(scenario: &Scenario, profile: Profile, pcap: bool) -> anyhow::Res
         senders,
         medium: medium.stats().clone(),
         pcaps: pcap_out,
+        first_in_range_s,
+        in_range_frames,
+        traffic: scenario.traffic.map(|_| {
+            let mut total = BackgroundStats::default();
+            for car in &traffic {
+                total.add(car.stats());
+            }
+            total
+        }),
     })
 }

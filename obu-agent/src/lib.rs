@@ -10,6 +10,8 @@
 //! received: the scenario's ground truth serves the driver's own sight of
 //! the queue and the scoring, nothing else.
 
+pub mod background;
+
 use std::collections::{BTreeMap, HashSet, VecDeque};
 use std::time::Duration;
 
@@ -34,6 +36,10 @@ pub const MAX_SENDER_DISTANCE_M: f64 = 5_000.0;
 pub const MAX_FUTURE_S: f64 = 1.0;
 /// Senders tracked individually; beyond, they are pooled under id 0.
 pub const MAX_TRACKED_SENDERS: usize = 64;
+/// Of those, at most this many may be senders none of whose messages was
+/// accepted yet, so that a flood of corrupted sender ids cannot take the
+/// slots of the real senders that come into range later.
+pub const MAX_UNVERIFIED_SENDERS: usize = MAX_TRACKED_SENDERS / 2;
 /// Message ages kept per sender for the percentiles.
 pub const MAX_AGE_SAMPLES: usize = 100_000;
 /// Recently accepted message keys remembered for duplicate detection.
@@ -84,8 +90,20 @@ fn percentile(sorted: &[f64], p: f64) -> Option<f64> {
 }
 
 impl MessageStats {
-    fn sender(&mut self, id: u32) -> &mut SenderMessages {
-        let id = if self.senders.contains_key(&id) || self.senders.len() < MAX_TRACKED_SENDERS {
+    /// The counters of sender `id`; `verified` when the message at hand was
+    /// accepted. A new sender gets its own slot while there is room (and,
+    /// when not verified, while fewer than [`MAX_UNVERIFIED_SENDERS`] hold
+    /// one); otherwise it is pooled under id 0.
+    fn sender(&mut self, id: u32, verified: bool) -> &mut SenderMessages {
+        let known = self.senders.contains_key(&id);
+        let room = self.senders.len() < MAX_TRACKED_SENDERS;
+        let unverified = || {
+            self.senders
+                .iter()
+                .filter(|(k, s)| **k != 0 && s.accepted == 0)
+                .count()
+        };
+        let id = if known || (room && (verified || unverified() < MAX_UNVERIFIED_SENDERS)) {
             id
         } else {
             0
@@ -336,7 +354,7 @@ impl ObuNode {
         if !reports.is_empty() {
             let t = self.scenario_s(now);
             self.stats.first_accepted_s.get_or_insert(t);
-            let s = self.stats.sender(sender);
+            let s = self.stats.sender(sender, true);
             if s.ages_ms.len() < MAX_AGE_SAMPLES {
                 s.ages_ms.push(age_s * 1000.0);
             }
@@ -464,19 +482,19 @@ impl Node for ObuNode {
         if sender == self.id.0 && result.is_ok() {
             return;
         }
+        let mut kind = None;
         let outcome = result.and_then(|r| {
-            let kind = match &r.message {
+            kind = match &r.message {
                 Message::QueueWarning(q) => serde_json::to_value(q.header.sender_kind).ok(),
                 Message::SpeedHarmonization(s) => serde_json::to_value(s.header.sender_kind).ok(),
                 Message::BasicSafetyMessage(_) => Some(serde_json::Value::from("vehicle_obu")),
             };
-            if let Some(k) = kind.as_ref().and_then(|k| k.as_str()) {
-                let s = self.stats.sender(sender);
-                s.kind.get_or_insert_with(|| k.to_owned());
-            }
             self.accept(now, sender, &r.message)
         });
-        let s = self.stats.sender(sender);
+        let s = self.stats.sender(sender, outcome.is_ok());
+        if let Some(k) = kind.as_ref().and_then(|k| k.as_str()) {
+            s.kind.get_or_insert_with(|| k.to_owned());
+        }
         s.received += 1;
         match outcome {
             Ok(()) => {

@@ -1,11 +1,21 @@
 //! Decode and encode throughput on the real BSM vectors and on a
 //! QueueWarning: `cargo bench -p v2x-codec --bench codec`. Reports time per
 //! batch; divide by the batch size (printed) for ns per frame.
+//!
+//! `V2X_CODEC_PEERS=SET=FILE[,SET=FILE...] cargo bench -p v2x-codec --bench
+//! codec` instead times decode and encode over each FILE (one hex
+//! MessageFrame per line) with the same calibrated-rounds method as the
+//! asn1c and asn1tools harnesses of `bench/peers.sh`, and prints one JSON
+//! object per set. With `V2X_CODEC_FIXED=decode:N` (or `encode:N`) it runs
+//! exactly N passes of that operation over the first set and nothing else:
+//! for instruction counts under `valgrind --tool=callgrind` (run two N and
+//! take the difference to cancel the set-up).
 
 use std::hint::black_box;
 use std::path::PathBuf;
+use std::time::{Duration, Instant};
 
-use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use criterion::{criterion_group, Criterion, Throughput};
 use v2x_codec::domain::{Position, Queue, QueueWarning, ReportHeader, SenderKind};
 use v2x_codec::{decode_frame, encode_frame_into, Message, WireMessage};
 
@@ -98,5 +108,96 @@ fn bench(c: &mut Criterion) {
     eprintln!("queue_warning: {} bytes", qw_bytes.len());
 }
 
+/// Rounds per measurement; the median is reported (and the minimum).
+const PEER_ROUNDS: usize = 11;
+/// Each round lasts at least this long (repetitions are doubled until it does).
+const PEER_MIN_ROUND: Duration = Duration::from_millis(50);
+
+/// ns/frame of `one` over `n` frames: calibrated repetitions, then the median
+/// and the minimum of [`PEER_ROUNDS`] rounds.
+fn measure(n: usize, mut one: impl FnMut(u32) -> Duration) -> (f64, f64) {
+    let mut reps = 1u32;
+    while one(reps) < PEER_MIN_ROUND {
+        reps *= 2;
+    }
+    let mut t: Vec<f64> = (0..PEER_ROUNDS)
+        .map(|_| one(reps).as_nanos() as f64 / (f64::from(reps) * n as f64))
+        .collect();
+    t.sort_by(f64::total_cmp);
+    (t[PEER_ROUNDS / 2], t[0])
+}
+
+/// The `bench/peers.sh` mode: one JSON line per `SET=FILE`.
+fn peers(spec: &str) {
+    for item in spec.split(',').filter(|s| !s.is_empty()) {
+        let (set, path) = item.split_once('=').expect("SET=FILE");
+        let frames: Vec<Vec<u8>> = std::fs::read_to_string(path)
+            .unwrap_or_else(|e| panic!("{path}: {e}"))
+            .lines()
+            .filter(|l| !l.trim().is_empty())
+            .map(|l| hex::decode(l.trim()).unwrap())
+            .collect();
+        let wires: Vec<WireMessage> = frames.iter().map(|f| decode_frame(f).unwrap()).collect();
+        let mut out = Vec::with_capacity(256);
+        if let Some(fixed) = std::env::var_os("V2X_CODEC_FIXED") {
+            let fixed = fixed.to_string_lossy();
+            let (op, n) = fixed.split_once(':').expect("decode:N or encode:N");
+            let n: u32 = n.parse().expect("N");
+            for _ in 0..n {
+                if op == "decode" {
+                    for f in &frames {
+                        black_box(decode_frame(black_box(f)).unwrap());
+                    }
+                } else {
+                    for w in &wires {
+                        encode_frame_into(black_box(w), &mut out).unwrap();
+                        black_box(&out);
+                    }
+                }
+            }
+            return;
+        }
+        let mismatches = frames
+            .iter()
+            .zip(&wires)
+            .filter(|(f, w)| {
+                encode_frame_into(w, &mut out).unwrap();
+                out != **f
+            })
+            .count();
+        let (d, dmin) = measure(frames.len(), |reps| {
+            let t0 = Instant::now();
+            for _ in 0..reps {
+                for f in &frames {
+                    black_box(decode_frame(black_box(f)).unwrap());
+                }
+            }
+            t0.elapsed()
+        });
+        let (e, emin) = measure(frames.len(), |reps| {
+            let t0 = Instant::now();
+            for _ in 0..reps {
+                for w in &wires {
+                    encode_frame_into(black_box(w), &mut out).unwrap();
+                    black_box(&out);
+                }
+            }
+            t0.elapsed()
+        });
+        println!(
+            "{{\"impl\": \"v2x-codec\", \"set\": \"{set}\", \"frames\": {}, \"decode_ns\": {d:.1}, \"decode_ns_min\": {dmin:.1}, \"encode_ns\": {e:.1}, \"encode_ns_min\": {emin:.1}, \"reencode_mismatches\": {mismatches}}}",
+            frames.len()
+        );
+    }
+}
+
 criterion_group!(benches, bench);
-criterion_main!(benches);
+
+fn main() {
+    if let Some(spec) = std::env::var_os("V2X_CODEC_PEERS") {
+        peers(&spec.to_string_lossy());
+        return;
+    }
+    benches();
+    Criterion::default().configure_from_args().final_summary();
+}

@@ -50,6 +50,7 @@
 mod dist;
 
 use std::collections::HashMap;
+use std::sync::Arc;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -271,7 +272,9 @@ struct FrameDraws {
 /// State of one transmitter-receiver pair.
 #[derive(Debug)]
 struct PairState {
-    config: LinkConfig,
+    /// Shared with every pair that no override touches (most of them), so a
+    /// pair costs its random stream and a few words, not a config copy.
+    config: Arc<LinkConfig>,
     rng: ChaCha8Rng,
     /// Gilbert-Elliott state: in the bad state.
     bad: bool,
@@ -279,7 +282,7 @@ struct PairState {
 }
 
 impl PairState {
-    fn new(config: LinkConfig, seed: u64, tx: NodeId, rx: NodeId) -> Self {
+    fn new(config: Arc<LinkConfig>, seed: u64, tx: NodeId, rx: NodeId) -> Self {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         rng.set_stream(u64::from(tx.0) << 32 | u64::from(rx.0));
         let start: f64 = rng.gen();
@@ -398,6 +401,9 @@ impl PairState {
 #[derive(Debug)]
 pub struct RadioModel {
     config: LinkConfig,
+    /// `config` without its pair overrides: the effective configuration of
+    /// every pair no override names.
+    base: Arc<LinkConfig>,
     seed: u64,
     receiver: NodeId,
     epoch: Instant,
@@ -414,8 +420,13 @@ impl RadioModel {
         epoch: Instant,
     ) -> Result<Self, ConfigError> {
         config.validate()?;
+        let base = LinkConfig {
+            pairs: Vec::new(),
+            ..config.clone()
+        };
         Ok(RadioModel {
             config: config.clone(),
+            base: Arc::new(base),
             seed,
             receiver,
             epoch,
@@ -436,7 +447,7 @@ impl RadioModel {
     /// The effective configuration of the pair (`tx`, this receiver).
     pub fn pair_config(&self, tx: NodeId) -> LinkConfig {
         match self.pairs.get(&tx) {
-            Some(p) => p.config.clone(),
+            Some(p) => (*p.config).clone(),
             None => resolve_pair(&self.config, tx, self.receiver),
         }
     }
@@ -469,9 +480,18 @@ impl RadioModel {
     pub fn deliver(&mut self, _now: Instant, tx: &TxMeta, rx_pos: &GeoPos) -> Delivery {
         let distance = tx.position.distance_m(rx_pos);
         let t_s = (tx.tx_time.micros() as f64 - self.epoch.micros() as f64) / 1e6;
-        let (config, seed, rx) = (&self.config, self.seed, self.receiver);
+        let (config, base, seed, rx) = (&self.config, &self.base, self.seed, self.receiver);
         let pair = self.pairs.entry(tx.sender).or_insert_with(|| {
-            PairState::new(resolve_pair(config, tx.sender, rx), seed, tx.sender, rx)
+            let overridden = config
+                .pairs
+                .iter()
+                .any(|p| p.tx.is_none_or(|t| t == tx.sender.0) && p.rx.is_none_or(|r| r == rx.0));
+            let effective = if overridden {
+                Arc::new(resolve_pair(config, tx.sender, rx))
+            } else {
+                Arc::clone(base)
+            };
+            PairState::new(effective, seed, tx.sender, rx)
         });
         let draws = pair.draw(distance);
         let burst = pair.step_gilbert(&draws);

@@ -39,6 +39,10 @@ pub struct Scenario {
     /// The UAV-borne OBU, if any.
     #[serde(default)]
     pub uav: Option<Uav>,
+    /// Background traffic: vehicles that drive the road at constant speed
+    /// and broadcast BSMs; default none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub traffic: Option<Traffic>,
     /// The emulated DSRC link (DESIGN.md section 4); ignored by ideal information.
     #[serde(default)]
     pub link: LinkConfig,
@@ -286,6 +290,44 @@ fn default_uav_speed() -> f64 {
     15.0
 }
 
+/// The `[traffic]` table: background vehicles, each a constant-speed car
+/// broadcasting BSMs (SAE J2945/1: 10 Hz), for load and scale runs. Car `k`
+/// (0-based) has node id `id_base + k` and starts at
+/// `start_m - k * spacing_m` along the road, so they form a platoon led by car
+/// 0. They take part in the link like any node; they run no DSH.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Traffic {
+    /// How many cars.
+    pub vehicles: u32,
+    /// Gap between consecutive cars along the road (m).
+    pub spacing_m: f64,
+    /// Their constant speed (m/s).
+    pub speed_mps: f64,
+    /// Along-road position of the leading car at t = 0 (m).
+    pub start_m: f64,
+    /// Node id (and TemporaryID) of the leading car; the others count up.
+    pub id_base: u32,
+    /// BSM period (ms).
+    pub tx_interval_ms: u64,
+}
+
+impl Default for Traffic {
+    fn default() -> Self {
+        Traffic {
+            vehicles: 0,
+            spacing_m: 10.0,
+            speed_mps: 20.0,
+            start_m: 0.0,
+            id_base: 1000,
+            tx_interval_ms: 100,
+        }
+    }
+}
+
+/// At most this many background cars (a sanity bound on `traffic.vehicles`).
+pub const MAX_TRAFFIC_VEHICLES: u32 = 100_000;
+
 /// The `[dsh]` table.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -427,6 +469,38 @@ impl Scenario {
         if let Some(p) = &self.road.points {
             if p.len() < 2 {
                 bail!("road.points needs at least two points");
+            }
+        }
+        if let Some(t) = &self.traffic {
+            if t.vehicles > MAX_TRAFFIC_VEHICLES {
+                bail!("traffic.vehicles must be at most {MAX_TRAFFIC_VEHICLES}");
+            }
+            let non_negative = |v: f64| v.is_finite() && v >= 0.0;
+            if !non_negative(t.spacing_m) || !non_negative(t.speed_mps) || !t.start_m.is_finite() {
+                bail!("traffic.spacing_m and traffic.speed_mps must be non-negative numbers");
+            }
+            if t.tx_interval_ms == 0 {
+                bail!("traffic.tx_interval_ms must be positive");
+            }
+            let ids = u64::from(t.id_base)..u64::from(t.id_base) + u64::from(t.vehicles);
+            if ids.end > u64::from(u32::MAX) + 1 {
+                bail!("traffic.id_base + traffic.vehicles overflows a node id");
+            }
+            // 100 is the ego's node id (the runners' EGO_ID).
+            let taken = self
+                .rsu
+                .iter()
+                .map(|r| r.id)
+                .chain(self.uav.map(|u| u.id))
+                .chain([100]);
+            for id in taken {
+                if ids.contains(&u64::from(id)) {
+                    bail!(
+                        "traffic ids {}..{} include node id {id}, which is taken",
+                        ids.start,
+                        ids.end
+                    );
+                }
             }
         }
         self.link.validate()?;

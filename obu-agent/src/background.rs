@@ -1,0 +1,292 @@
+//! Background traffic: a constant-speed car that broadcasts BSMs and counts
+//! what it hears, as a sans-IO node ([`v2x_link::Node`]). The scenario's
+//! `[traffic]` table places a platoon of them on the road for load and scale
+//! runs (`scenarios/scale.toml`). They decode every datagram they receive, as
+//! a real OBU would, but run no DSH and no validation beyond decoding.
+
+use std::time::Duration;
+
+use v2x_codec::domain::{
+    AccelerationSet, AuxBrakes, BrakeBoost, BrakeStatus, Bsm, PositionalAccuracy, SystemStatus,
+    TransmissionState, VehicleSize, WheelBrakes,
+};
+use v2x_codec::Message;
+use v2x_link::wsm::{self, DropCounts};
+use v2x_link::{GeoPos, Instant, Node, NodeId, TxMeta};
+use v2x_scenario::{Road, Scenario, Traffic};
+
+/// What one background car, or all of them together, counted.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
+pub struct BackgroundStats {
+    /// BSMs it sent.
+    pub bsm_sent: u64,
+    /// Datagrams delivered to it.
+    pub received: u64,
+    /// Of those, BSMs that decoded.
+    pub bsm: u64,
+    /// Of those, QueueWarning and SpeedHarmonization messages that decoded.
+    pub queue_messages: u64,
+    /// Datagrams that did not decode, by reason.
+    pub dropped: DropCounts,
+}
+
+impl BackgroundStats {
+    /// Adds `other`'s counts to these.
+    pub fn add(&mut self, other: &BackgroundStats) {
+        self.bsm_sent += other.bsm_sent;
+        self.received += other.received;
+        self.bsm += other.bsm;
+        self.queue_messages += other.queue_messages;
+        for (k, v) in &other.dropped.0 {
+            *self.dropped.0.entry(k.clone()).or_default() += v;
+        }
+    }
+}
+
+/// A background car.
+#[derive(Debug)]
+pub struct BackgroundVehicle {
+    id: NodeId,
+    road: Road,
+    start_m: f64,
+    speed_mps: f64,
+    epoch: Instant,
+    interval: Duration,
+    next_bsm: Instant,
+    last_bsm: Instant,
+    psid: u32,
+    tx_power_dbm: f64,
+    channel: u8,
+    msg_cnt: u8,
+    seq: u32,
+    outbox: Option<Vec<u8>>,
+    stats: BackgroundStats,
+}
+
+impl BackgroundVehicle {
+    /// Car `k` (0-based) of the scenario's `[traffic]` platoon, with the
+    /// scenario's time zero at `epoch`. Its first BSM goes out at
+    /// `epoch + k ms` (modulo the period), so the platoon does not transmit
+    /// in lockstep.
+    pub fn new(scenario: &Scenario, traffic: &Traffic, k: u32, epoch: Instant) -> Self {
+        let interval = Duration::from_millis(traffic.tx_interval_ms);
+        let phase_ms = u64::from(k) % traffic.tx_interval_ms.max(1);
+        BackgroundVehicle {
+            id: NodeId(traffic.id_base + k),
+            road: scenario.road.clone(),
+            start_m: traffic.start_m - f64::from(k) * traffic.spacing_m,
+            speed_mps: traffic.speed_mps,
+            epoch,
+            interval,
+            next_bsm: epoch + Duration::from_millis(phase_ms),
+            last_bsm: epoch,
+            psid: v2x_codec::PSID_BSM,
+            tx_power_dbm: scenario.link.tx_power_dbm,
+            channel: scenario.link.channel,
+            msg_cnt: 0,
+            seq: 0,
+            outbox: None,
+            stats: BackgroundStats::default(),
+        }
+    }
+
+    /// All cars of the scenario's `[traffic]` table (none without one).
+    pub fn platoon(scenario: &Scenario, epoch: Instant) -> Vec<BackgroundVehicle> {
+        scenario.traffic.map_or_else(Vec::new, |t| {
+            (0..t.vehicles)
+                .map(|k| BackgroundVehicle::new(scenario, &t, k, epoch))
+                .collect()
+        })
+    }
+
+    /// What it counted so far.
+    pub fn stats(&self) -> &BackgroundStats {
+        &self.stats
+    }
+
+    fn along_m(&self, now: Instant) -> f64 {
+        self.start_m + self.speed_mps * now.saturating_since(self.epoch).as_secs_f64()
+    }
+
+    fn geo(&self, along_m: f64) -> GeoPos {
+        let p = self.road.position_at(along_m);
+        GeoPos::new(p.lat, p.lon)
+    }
+
+    fn bsm(&mut self, now: Instant) -> Message {
+        let d = self.along_m(now);
+        let here = self.geo(d);
+        let (e, n, _) = self.geo(d + 1.0).enu_from(&here);
+        let heading = e.atan2(n).to_degrees().rem_euclid(360.0);
+        self.msg_cnt = (self.msg_cnt + 1) % 128;
+        let unix_ms = (now.micros() / 1000) as i64;
+        Message::BasicSafetyMessage(Bsm {
+            msg_cnt: self.msg_cnt,
+            id: self.id.0.into(),
+            sec_mark_s: Some((unix_ms % 60_000) as f64 / 1000.0),
+            lat_deg: Some((here.lat_deg * 1e7).round() / 1e7),
+            lon_deg: Some((here.lon_deg * 1e7).round() / 1e7),
+            elevation_m: None,
+            accuracy: PositionalAccuracy {
+                semi_major_m: Some(1.5),
+                semi_minor_m: Some(1.5),
+                orientation_deg: None,
+            },
+            transmission: TransmissionState::ForwardGears,
+            speed_mps: Some(self.speed_mps.clamp(0.0, 163.8)),
+            heading_deg: Some(if heading >= 359.9875 { 0.0 } else { heading }),
+            steering_wheel_angle_deg: Some(0.0),
+            accel: AccelerationSet {
+                long_mps2: Some(0.0),
+                lat_mps2: Some(0.0),
+                vert_g: None,
+                yaw_rate_dps: 0.0,
+            },
+            brakes: BrakeStatus {
+                wheel_brakes: WheelBrakes::default(),
+                traction: SystemStatus::On,
+                abs: SystemStatus::On,
+                scs: SystemStatus::On,
+                brake_boost: BrakeBoost::Unavailable,
+                aux_brakes: AuxBrakes::Unavailable,
+            },
+            size: VehicleSize {
+                width_m: 1.85,
+                length_m: 4.8,
+            },
+            part_ii: Vec::new(),
+            regional: Vec::new(),
+        })
+    }
+
+    fn send_bsm(&mut self, now: Instant) {
+        let message = self.bsm(now);
+        self.seq = self.seq.wrapping_add(1);
+        let meta = TxMeta {
+            sender: self.id,
+            seq: self.seq,
+            tx_time: now,
+            position: self.geo(self.along_m(now)),
+            tx_power_dbm: self.tx_power_dbm,
+            channel: self.channel,
+        };
+        let mut out = Vec::with_capacity(80);
+        match wsm::build_frame(&meta, self.psid, &message, &mut out) {
+            Ok(()) => {
+                self.outbox = Some(out);
+                self.stats.bsm_sent += 1;
+            }
+            Err(e) => tracing::error!(node = self.id.0, error = %e, "cannot encode BSM"),
+        }
+    }
+}
+
+impl Node for BackgroundVehicle {
+    fn id(&self) -> NodeId {
+        self.id
+    }
+
+    /// Where it was at its last BSM (the runners move it on each timeout).
+    fn position(&self) -> GeoPos {
+        self.geo(self.along_m(self.last_bsm))
+    }
+
+    fn handle_datagram(&mut self, _now: Instant, frame: &[u8], _rx_power_dbm: Option<f64>) {
+        self.stats.received += 1;
+        match wsm::parse_frame(frame) {
+            Ok(r) => match r.message {
+                Message::BasicSafetyMessage(_) => self.stats.bsm += 1,
+                _ => self.stats.queue_messages += 1,
+            },
+            Err(reason) => self.stats.dropped.count(&reason),
+        }
+    }
+
+    fn poll_transmit(&mut self, _now: Instant) -> Option<Vec<u8>> {
+        self.outbox.take()
+    }
+
+    fn poll_timeout(&self) -> Option<Instant> {
+        Some(self.next_bsm)
+    }
+
+    fn handle_timeout(&mut self, now: Instant) {
+        if self.next_bsm <= now {
+            self.last_bsm = now;
+            self.send_bsm(now);
+            while self.next_bsm <= now {
+                self.next_bsm = self.next_bsm + self.interval;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scenario(vehicles: u32) -> Scenario {
+        let text = std::fs::read_to_string(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../scenarios/quick.toml"
+        ))
+        .unwrap();
+        let sets = [
+            format!("traffic.vehicles={vehicles}"),
+            "traffic.start_m=500".into(),
+            "traffic.spacing_m=10".into(),
+        ];
+        Scenario::from_toml_str(&text, &sets).unwrap()
+    }
+
+    #[test]
+    fn platoon_ids_positions_and_bsm_rate() {
+        let sc = scenario(3);
+        let epoch = Instant::from_millis(sc.run.start_unix_ms);
+        let mut cars = BackgroundVehicle::platoon(&sc, epoch);
+        assert_eq!(cars.len(), 3);
+        assert_eq!(cars[2].id(), NodeId(1002));
+        let d = |c: &BackgroundVehicle| {
+            sc.road.along(v2x_scenario::LatLon {
+                lat: c.position().lat_deg,
+                lon: c.position().lon_deg,
+            })
+        };
+        assert!((d(&cars[0]) - 500.0).abs() < 0.01);
+        assert!((d(&cars[2]) - 480.0).abs() < 0.01);
+        // One second of virtual time: 10 BSMs, each a frame the ego decodes.
+        let car = &mut cars[1];
+        let mut frames = Vec::new();
+        let mut now = epoch;
+        while car.poll_timeout().unwrap() < epoch + Duration::from_secs(1) {
+            now = car.poll_timeout().unwrap();
+            car.handle_timeout(now);
+            frames.extend(car.poll_transmit(now));
+        }
+        assert_eq!(frames.len(), 10);
+        assert_eq!(car.stats().bsm_sent, 10);
+        let rx = wsm::parse_frame(&frames[0]).unwrap();
+        assert_eq!(rx.meta.sender, NodeId(1001));
+        assert!(matches!(rx.message, Message::BasicSafetyMessage(_)));
+        // It moved 20 m/s for the last interval.
+        assert!((d(car) - (490.0 + 20.0 * 0.901)).abs() < 0.05, "{}", d(car));
+        // What it hears is counted, malformed input included.
+        car.handle_datagram(now, &frames[0], None);
+        car.handle_datagram(now, &[1, 2, 3], None);
+        assert_eq!(car.stats().received, 2);
+        assert_eq!(car.stats().bsm, 1);
+        assert_eq!(car.stats().dropped.total(), 1);
+    }
+
+    #[test]
+    fn no_traffic_table_means_no_cars() {
+        let text = std::fs::read_to_string(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../scenarios/quick.toml"
+        ))
+        .unwrap();
+        let sc = Scenario::from_toml_str(&text, &[]).unwrap();
+        assert!(sc.traffic.is_none());
+        assert!(BackgroundVehicle::platoon(&sc, Instant::from_millis(0)).is_empty());
+    }
+}
