@@ -84,13 +84,18 @@ fn main() -> anyhow::Result<()> {
         out.join("trajectory.csv"),
         obu_agent::trajectory_csv(node.samples()),
     )?;
-    let json = obu_agent::metrics_json(&metrics, Some(&messages))?;
+    let mut json = obu_agent::metrics_json(&metrics, Some(&messages))?;
+    let runtime_json = runtime_section(&report, clock.scale);
+    if let Some(obj) = json.as_object_mut() {
+        obj.insert("runtime".into(), runtime_json.clone());
+        obj.insert("link".into(), link_section(&report.transport));
+    }
     std::fs::write(
         out.join("metrics.json"),
         serde_json::to_string_pretty(&json)? + "\n",
     )?;
     println!(
-        "obu-agent node {} ({}): {}; activation {}; speed at BOQ {}; link {}; outputs in {}",
+        "obu-agent node {} ({}): {}; activation {}; speed at BOQ {}; link {}; control tick lateness p99 {} ms, max {} ms; peak RSS {} KiB; outputs in {}",
         node.id().0,
         profile.name(),
         messages.summary(),
@@ -101,7 +106,49 @@ fn main() -> anyhow::Result<()> {
             .speed_at_boq_mps
             .map_or("not reached".to_string(), |v| format!("{v:.2} m/s")),
         report.transport,
+        runtime_json["tick_lateness_ms_p99"],
+        runtime_json["tick_lateness_ms_max"],
+        runtime_json["peak_rss_kib"],
         out.display()
     );
     Ok(())
+}
+
+/// The process's peak resident set (`VmHWM` of /proc/self/status), KiB;
+/// `None` where there is no procfs.
+fn peak_rss_kib() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    line.split_whitespace().nth(1)?.parse().ok()
+}
+
+/// `metrics.json`'s `runtime`: how late the control tick ran (wall ms:
+/// at `--time-scale` X one 10 ms tick of scenario time is 10/X ms of wall
+/// time) and the peak RSS.
+fn runtime_section(report: &v2x_link::driver::DriveReport, time_scale: f64) -> serde_json::Value {
+    let ms = |p: f64| report.ticks.percentile_us(p).map(|us| us as f64 / 1000.0);
+    serde_json::json!({
+        "time_scale": time_scale,
+        "ticks": report.ticks.ticks,
+        "tick_lateness_ms_p50": ms(50.0),
+        "tick_lateness_ms_p99": ms(99.0),
+        "tick_lateness_ms_max": report.ticks.max_us as f64 / 1000.0,
+        "peak_rss_kib": peak_rss_kib(),
+    })
+}
+
+/// `metrics.json`'s `link`: the transport's counters, every datagram read
+/// from the socket in exactly one bucket (own, delivered, dropped by reason).
+fn link_section(c: &v2x_link::transport::Counters) -> serde_json::Value {
+    serde_json::json!({
+        "sent": c.sent,
+        "send_errors": c.send_errors,
+        "received": c.rx.received,
+        "own": c.rx.own,
+        "delivered": c.rx.delivered,
+        "late": c.rx.late,
+        "max_late_us": c.rx.max_late_us,
+        "recv_errors": c.rx.recv_errors,
+        "dropped": c.rx.dropped,
+    })
 }

@@ -64,6 +64,10 @@ pub struct SenderStats {
     pub dropped: DropCounts,
 }
 
+/// Vehicles whose BSMs are counted one by one; those heard after are pooled
+/// under id 0, so a flood of made-up ids cannot grow the table.
+pub const MAX_TRACKED_VEHICLES: usize = 1024;
+
 /// Interval between SpeedHarmonization broadcasts (INFLO SPD-HARM updates
 /// its advisories far less often than Q-WARN).
 pub const SPEED_HARMONIZATION_INTERVAL: Duration = Duration::from_secs(1);
@@ -96,9 +100,31 @@ pub struct SenderNode {
     msg_cnt: u8,
     outbox: VecDeque<Vec<u8>>,
     stats: SenderStats,
+    clock_step: Option<ClockStep>,
+}
+
+/// A step of the sender's own clock (the one that stamps its messages'
+/// `timeStamp`): from `at` on (emulation time), every timestamp is off by
+/// `offset_ms` (positive: ahead, the receiver sees reports from the future;
+/// negative: behind, they look old). The emulation header's transmit time is
+/// not affected: it stands for physics (when the frame really left), which a
+/// broken clock does not change.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ClockStep {
+    /// When the clock steps (emulation time).
+    pub at: Instant,
+    /// How far, ms.
+    pub offset_ms: i64,
 }
 
 impl SenderNode {
+    /// Makes this sender's clock step as `step` says (fault injection,
+    /// `rsu-emulator --clock-step-ms`).
+    pub fn with_clock_step(mut self, step: ClockStep) -> Self {
+        self.clock_step = Some(step);
+        self
+    }
+
     /// The `index`-th `[[rsu]]` of the scenario.
     pub fn rsu(scenario: &Scenario, index: usize, epoch: Instant, psid: u32) -> Option<Self> {
         let rsu = scenario.rsu.get(index)?;
@@ -171,6 +197,7 @@ impl SenderNode {
             msg_cnt: 0,
             outbox: VecDeque::new(),
             stats: SenderStats::default(),
+            clock_step: None,
         }
     }
 
@@ -229,7 +256,11 @@ impl SenderNode {
     }
 
     fn header(&mut self, now: Instant) -> ReportHeader {
-        let unix_ms = (now.micros() / 1000) as i64;
+        let offset_ms = self
+            .clock_step
+            .filter(|c| now >= c.at)
+            .map_or(0, |c| c.offset_ms);
+        let unix_ms = (now.micros() / 1000) as i64 + offset_ms;
         let position = self.position_of(self.along_m);
         self.msg_cnt = (self.msg_cnt + 1) % 128;
         ReportHeader {
@@ -347,7 +378,16 @@ impl Node for SenderNode {
             Ok(r) if r.meta.sender == self.id => {}
             Ok(r) => match r.message {
                 Message::BasicSafetyMessage(b) => {
-                    *self.stats.bsms_heard.entry(r.meta.sender.0).or_default() += 1;
+                    // Bounded: beyond MAX_TRACKED_VEHICLES ids, pooled under 0.
+                    let id = r.meta.sender.0;
+                    let id = if self.stats.bsms_heard.contains_key(&id)
+                        || self.stats.bsms_heard.len() < MAX_TRACKED_VEHICLES
+                    {
+                        id
+                    } else {
+                        0
+                    };
+                    *self.stats.bsms_heard.entry(id).or_default() += 1;
                     tracing::debug!(
                         node = self.id.0,
                         from = r.meta.sender.0,

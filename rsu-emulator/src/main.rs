@@ -32,6 +32,14 @@ struct Args {
     /// Write `sender.json` (what this node sent, heard and dropped) here.
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Fault injection: step this sender's message clock by this many ms
+    /// (positive: ahead) at `--clock-step-at-s`. Only the messages'
+    /// timestamps move, not the link header's transmit time.
+    #[arg(long, value_name = "MS", allow_hyphen_values = true)]
+    clock_step_ms: Option<i64>,
+    /// Scenario time (s) of the clock step.
+    #[arg(long, value_name = "S", default_value_t = 0.0)]
+    clock_step_at_s: f64,
     #[command(flatten)]
     common: CommonArgs,
 }
@@ -49,6 +57,16 @@ fn main() -> anyhow::Result<()> {
             SenderNode::uav(&scenario, clock.start, psid).context("the scenario has no [uav]")?
         }
     };
+    if let Some(offset_ms) = args.clock_step_ms {
+        anyhow::ensure!(
+            args.clock_step_at_s.is_finite() && args.clock_step_at_s >= 0.0,
+            "--clock-step-at-s must be a time in the scenario"
+        );
+        node = node.with_clock_step(rsu_emulator::ClockStep {
+            at: clock.start + std::time::Duration::from_secs_f64(args.clock_step_at_s),
+            offset_ms,
+        });
+    }
     let pcap = match &args.common.pcap {
         Some(path) => Some(WsmPcapWriter::new(BufWriter::new(
             std::fs::File::create(path)
@@ -95,7 +113,14 @@ fn main() -> anyhow::Result<()> {
             "role": format!("{:?}", args.role).to_lowercase(),
             "stats": stats,
             "link": report.transport.to_string(),
+            "link_received": report.transport.rx.received,
+            "link_delivered": report.transport.rx.delivered,
+            "link_own": report.transport.rx.own,
+            "link_dropped": report.transport.rx.dropped,
             "pcap_frames": report.pcap_frames,
+            "tick_lateness_ms_p99": report.ticks.percentile_us(99.0).map(|us| us as f64 / 1000.0),
+            "tick_lateness_ms_max": report.ticks.max_us as f64 / 1000.0,
+            "peak_rss_kib": peak_rss_kib(),
         });
         std::fs::write(
             dir.join("sender.json"),
@@ -103,4 +128,11 @@ fn main() -> anyhow::Result<()> {
         )?;
     }
     Ok(())
+}
+
+/// The process's peak resident set (`VmHWM` of /proc/self/status), KiB.
+fn peak_rss_kib() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    line.split_whitespace().nth(1)?.parse().ok()
 }

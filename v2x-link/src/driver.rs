@@ -40,6 +40,67 @@ pub struct DriveReport {
     pub transport: Counters,
     /// Frames written to the capture.
     pub pcap_frames: u64,
+    /// How late, in wall time, the node's timers (`poll_timeout`) were
+    /// served: for the OBU agent, its 100 Hz control tick.
+    pub ticks: TickLateness,
+}
+
+/// Lateness of timer wake-ups (wall time from the deadline `poll_timeout`
+/// named to the `handle_timeout` call), as a fixed histogram: 10 µs buckets
+/// up to 100 ms and one overflow bucket, so memory stays constant however
+/// long the run.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct TickLateness {
+    buckets: Vec<u64>,
+    /// Timer wake-ups measured.
+    pub ticks: u64,
+    /// The largest lateness, µs.
+    pub max_us: u64,
+}
+
+const BUCKET_US: u64 = 10;
+const BUCKETS: usize = 10_000;
+
+impl Default for TickLateness {
+    fn default() -> Self {
+        TickLateness {
+            buckets: vec![0; BUCKETS + 1],
+            ticks: 0,
+            max_us: 0,
+        }
+    }
+}
+
+impl TickLateness {
+    /// Records one wake-up `late` after its deadline.
+    pub fn record(&mut self, late: Duration) {
+        let us = late.as_micros().min(u128::from(u64::MAX)) as u64;
+        let i = ((us / BUCKET_US) as usize).min(BUCKETS);
+        self.buckets[i] += 1;
+        self.ticks += 1;
+        self.max_us = self.max_us.max(us);
+    }
+
+    /// The `p`-th percentile (0..=100), µs: the upper edge of its bucket
+    /// (the maximum for the overflow bucket); `None` before any wake-up.
+    pub fn percentile_us(&self, p: f64) -> Option<u64> {
+        if self.ticks == 0 {
+            return None;
+        }
+        let rank = ((p / 100.0) * self.ticks as f64).ceil().max(1.0) as u64;
+        let mut seen = 0;
+        for (i, n) in self.buckets.iter().enumerate() {
+            seen += n;
+            if seen >= rank {
+                return Some(if i == BUCKETS {
+                    self.max_us
+                } else {
+                    ((i as u64 + 1) * BUCKET_US).min(self.max_us)
+                });
+            }
+        }
+        Some(self.max_us)
+    }
 }
 
 fn mac(id: NodeId) -> [u8; 6] {
@@ -64,10 +125,15 @@ pub async fn drive<N: Node, W: Write>(
     let mut pcap_frames = 0u64;
     let mut pcap_failed = false;
     let mut frame_buf = Vec::with_capacity(2048);
+    let mut ticks = TickLateness::default();
     tokio::pin!(shutdown);
     loop {
         let now = clock.now();
-        if node.poll_timeout().is_some_and(|t| t <= now) {
+        if let Some(due) = node.poll_timeout().filter(|t| *t <= now) {
+            ticks.record(
+                now.saturating_since(due)
+                    .div_f64(clock.scale.max(f64::MIN_POSITIVE)),
+            );
             node.handle_timeout(now);
             let _ = position_tx.send(node.position());
         }
@@ -138,5 +204,26 @@ pub async fn drive<N: Node, W: Write>(
     Ok(DriveReport {
         transport: counters,
         pcap_frames,
+        ticks,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tick_lateness_percentiles() {
+        let mut t = TickLateness::default();
+        assert_eq!(t.percentile_us(99.0), None);
+        for us in 0..100 {
+            t.record(Duration::from_micros(us * 10));
+        }
+        t.record(Duration::from_secs(2));
+        assert_eq!(t.ticks, 101);
+        assert_eq!(t.max_us, 2_000_000);
+        assert_eq!(t.percentile_us(50.0), Some(510));
+        assert_eq!(t.percentile_us(99.0), Some(1000));
+        assert_eq!(t.percentile_us(100.0), Some(2_000_000));
+    }
 }

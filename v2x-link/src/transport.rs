@@ -123,10 +123,13 @@ pub struct TransportConfig {
     pub ttl: u32,
     /// Multicast loop; on, so processes on the same host hear each other.
     pub loopback: bool,
-    /// Frames held for their delivery time at most; beyond, new arrivals are
-    /// dropped as `queue_full`. 65,536 holds 10,000 frames/s at 6.5 s of
-    /// latency.
+    /// Frames held for their delivery time at most; beyond, the oldest
+    /// pending frame is dropped for each new arrival, counted as
+    /// `queue_full`. 65,536 holds 10,000 frames/s at 6.5 s of latency.
     pub max_pending: usize,
+    /// Octets held for their delivery time at most (drop-oldest as for
+    /// `max_pending`); [`receiver::DEFAULT_MAX_PENDING_BYTES`].
+    pub max_pending_bytes: usize,
     /// Capacity of the delivery channel of [`UdpTransport`]; when the
     /// caller falls behind, due frames are dropped as `output_full`.
     pub output_capacity: usize,
@@ -143,6 +146,7 @@ impl Default for TransportConfig {
             ttl: 1,
             loopback: true,
             max_pending: 65_536,
+            max_pending_bytes: receiver::DEFAULT_MAX_PENDING_BYTES,
             output_capacity: 4096,
             socket_recv_buffer: 4 << 20,
         }
@@ -445,7 +449,7 @@ impl UdpTransport {
         let counters = SharedCounters::default();
         let (out, deliveries) = mpsc::channel(config.output_capacity.max(1));
         let (shutdown, stop) = oneshot::channel::<()>();
-        let core = Receiver::new(model, config.max_pending);
+        let core = Receiver::with_limits(model, config.max_pending, config.max_pending_bytes);
         let task = tokio::spawn(run_receiver(
             clock,
             Arc::clone(&socket),

@@ -50,9 +50,11 @@ pub enum DropReason {
     /// Lost by the radio model (range, loss, outage, ...).
     #[error("lost by the radio model: {}", .0.kind())]
     Model(LossReason),
-    /// The pending-delivery queue was full: the new arrival is dropped
-    /// (tail drop, as a full transmit queue does).
-    #[error("pending-delivery queue full")]
+    /// The pending-delivery queue was full (in frames or in octets): the
+    /// oldest pending frame (the earliest due) was dropped to make room for
+    /// the new arrival, because for queue warnings and BSMs the freshest
+    /// information is worth the most.
+    #[error("pending-delivery queue full: oldest frame dropped")]
     QueueFull,
     /// Due, but the caller's output channel was full: the due frame is
     /// dropped, what the channel holds is kept.
@@ -61,7 +63,18 @@ pub enum DropReason {
     /// Still pending when the transport shut down.
     #[error("pending at shutdown")]
     Shutdown,
+    /// A transmit time more than [`MAX_TX_AHEAD`] after the receiver's
+    /// clock: not a frame any sender on the shared clock can have sent
+    /// (a corrupted or forged header), refused so that it cannot sit in the
+    /// pending queue until its "delivery time".
+    #[error("transmit time in the future")]
+    TxTimeFuture,
 }
+
+/// How far a frame's transmit time may lie ahead of the receiver's clock:
+/// the senders share the emulation clock (`--start-at`, `--time-scale`), so
+/// anything beyond a second is a broken header.
+pub const MAX_TX_AHEAD: Duration = Duration::from_secs(1);
 
 impl DropReason {
     /// A short, stable name for counters: [`FrameError::kind`] and
@@ -74,6 +87,7 @@ impl DropReason {
             DropReason::QueueFull => "queue_full",
             DropReason::OutputFull => "output_full",
             DropReason::Shutdown => "shutdown_pending",
+            DropReason::TxTimeFuture => "link_tx_time_future",
         }
     }
 }
@@ -156,6 +170,8 @@ impl fmt::Display for RxCounters {
 #[derive(Debug)]
 struct Pending {
     order: u64,
+    /// Octets of the datagram it holds.
+    size: usize,
     frame: Delivered,
 }
 
@@ -184,21 +200,42 @@ pub struct Receiver {
     model: RadioModel,
     pending: BinaryHeap<Pending>,
     max_pending: usize,
+    max_pending_bytes: usize,
+    pending_bytes: usize,
     next_order: u64,
     counters: RxCounters,
 }
 
+/// Octets of datagrams held for delivery at most, by default: 64 MiB, a
+/// thousand maximum-size datagrams, so that a flood of large frames cannot
+/// grow the process without bound while it waits on the link latency.
+pub const DEFAULT_MAX_PENDING_BYTES: usize = 64 << 20;
+
 impl Receiver {
     /// A receiver for the node the model belongs to
-    /// ([`RadioModel::receiver`]), holding at most `max_pending` frames.
+    /// ([`RadioModel::receiver`]), holding at most `max_pending` frames and
+    /// [`DEFAULT_MAX_PENDING_BYTES`] octets.
     pub fn new(model: RadioModel, max_pending: usize) -> Self {
+        Self::with_limits(model, max_pending, DEFAULT_MAX_PENDING_BYTES)
+    }
+
+    /// As [`Receiver::new`], holding at most `max_pending_bytes` octets of
+    /// datagrams (at least one frame is always held).
+    pub fn with_limits(model: RadioModel, max_pending: usize, max_pending_bytes: usize) -> Self {
         Receiver {
             model,
             pending: BinaryHeap::new(),
-            max_pending,
+            max_pending: max_pending.max(1),
+            max_pending_bytes,
+            pending_bytes: 0,
             next_order: 0,
             counters: RxCounters::default(),
         }
+    }
+
+    /// Octets of the frames waiting for their delivery time.
+    pub fn pending_bytes(&self) -> usize {
+        self.pending_bytes
     }
 
     /// This node.
@@ -236,17 +273,30 @@ impl Receiver {
             self.counters.own += 1;
             return Ok(Handled::Own);
         }
+        if meta.tx_time > now + MAX_TX_AHEAD {
+            return Err(DropReason::TxTimeFuture);
+        }
         let (at, rx_power_dbm) = match self.model.deliver(now, &meta, rx_pos) {
             Delivery::Drop(reason) => return Err(DropReason::Model(reason)),
             Delivery::Deliver { at, rx_power_dbm } => (at, rx_power_dbm),
         };
-        if self.pending.len() >= self.max_pending {
-            return Err(DropReason::QueueFull);
+        // Drop-oldest: make room by dropping the earliest-due frames.
+        while !self.pending.is_empty()
+            && (self.pending.len() >= self.max_pending
+                || self.pending_bytes + datagram.len() > self.max_pending_bytes)
+        {
+            if let Some(old) = self.pending.pop() {
+                self.pending_bytes -= old.size;
+                self.counters.count_drop(DropReason::QueueFull);
+            }
         }
         let order = self.next_order;
         self.next_order += 1;
+        let size = datagram.len();
+        self.pending_bytes += size;
         self.pending.push(Pending {
             order,
+            size,
             frame: Delivered {
                 meta,
                 wsm: datagram.slice(header_len..),
@@ -296,6 +346,7 @@ impl Receiver {
             self.counters.count_drop(DropReason::Shutdown);
         }
         self.pending.clear();
+        self.pending_bytes = 0;
         n
     }
 
@@ -303,7 +354,10 @@ impl Receiver {
         if self.pending.peek()?.frame.at > now {
             return None;
         }
-        self.pending.pop().map(|p| p.frame)
+        self.pending.pop().map(|p| {
+            self.pending_bytes -= p.size;
+            p.frame
+        })
     }
 
     /// Frames waiting for their delivery time.
@@ -502,19 +556,56 @@ mod tests {
     }
 
     #[test]
-    fn bounded_queue_tail_drops_and_counts() {
+    fn bounded_queue_drops_oldest_and_counts() {
         let mut r = receiver(&config(100.0), 2);
         for seq in 0..3 {
             let res = r.handle_datagram(T0, &pos(), datagram(meta(1, seq, T0), b""));
-            assert_eq!(res.is_ok(), seq < 2, "{res:?}");
+            assert!(res.is_ok(), "{res:?}");
         }
+        // Frame 0 (the oldest) made room for frame 2.
         assert_eq!(r.counters().dropped("queue_full"), 1);
+        assert_eq!(r.pending(), 2);
         let later = T0 + Duration::from_secs(1);
         // Output full: the due frame is dropped and counted.
         assert!(r.reject_due(later, DropReason::OutputFull));
-        assert_eq!(r.poll_delivery(later).unwrap().meta.seq, 1);
+        assert_eq!(r.poll_delivery(later).unwrap().meta.seq, 2);
         assert!(!r.reject_due(later, DropReason::OutputFull));
         assert_eq!(r.counters().dropped("output_full"), 1);
+        check_invariant(&r);
+    }
+
+    #[test]
+    fn a_transmit_time_far_ahead_is_refused() {
+        let mut r = receiver(&config(0.0), 16);
+        let ahead = T0 + MAX_TX_AHEAD + Duration::from_millis(1);
+        let res = r.handle_datagram(T0, &pos(), datagram(meta(1, 0, ahead), b""));
+        assert_eq!(res, Err(DropReason::TxTimeFuture));
+        assert_eq!(r.counters().dropped("link_tx_time_future"), 1);
+        assert_eq!(r.pending(), 0);
+        // Within the tolerance: held until it is due.
+        let near = T0 + MAX_TX_AHEAD;
+        assert!(r
+            .handle_datagram(T0, &pos(), datagram(meta(1, 1, near), b""))
+            .is_ok());
+        check_invariant(&r);
+    }
+
+    #[test]
+    fn pending_octets_are_bounded_too() {
+        let model = RadioModel::new(&config(100.0), 7, ME, T0).unwrap();
+        let mut r = Receiver::with_limits(model, 1000, 3 * 1040);
+        for seq in 0..10 {
+            let res = r.handle_datagram(T0, &pos(), datagram(meta(1, seq, T0), &[0; 1000]));
+            assert!(res.is_ok(), "{res:?}");
+            assert!(r.pending_bytes() <= 3 * 1040, "{}", r.pending_bytes());
+        }
+        assert_eq!(r.pending(), 3);
+        assert_eq!(r.counters().dropped("queue_full"), 7);
+        let later = T0 + Duration::from_secs(1);
+        let seqs: Vec<u32> =
+            std::iter::from_fn(|| r.poll_delivery(later).map(|d| d.meta.seq)).collect();
+        assert_eq!(seqs, [7, 8, 9], "the newest frames are kept");
+        assert_eq!(r.pending_bytes(), 0);
         check_invariant(&r);
     }
 

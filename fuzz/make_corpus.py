@@ -1,0 +1,115 @@
+#!/usr/bin/env python3
+"""Writes the seed corpus of every fuzz target into fuzz/corpus/<target>/.
+
+Seeds come from the real J2735 vectors in ../shared/vectors (read in place,
+never copied into the project) and from the frames the emulators produced in
+pcaps/*.pcap (radiotap + 802.11 + LLC/SNAP + WSMP + 1609.2 + MessageFrame):
+UPER MessageFrames for the codec targets, WSMs for the framing target, link
+frames for the link and agent targets. Run from anywhere; idempotent.
+"""
+import hashlib
+import pathlib
+import struct
+
+FUZZ = pathlib.Path(__file__).resolve().parent
+ROOT = FUZZ.parent
+VECTORS = ROOT.parent / "shared" / "vectors"
+SNAP = bytes.fromhex("aaaa03000000 88dc".replace(" ", ""))
+PER_SOURCE = 150  # seeds taken from each pcap
+
+
+def hex_lines(name):
+    path = VECTORS / name
+    if not path.exists():
+        return []
+    return [bytes.fromhex(l.strip()) for l in path.read_text().splitlines() if l.strip()]
+
+
+def pcap_packets(path):
+    data = path.read_bytes()
+    endian = "<" if data[:4] in (b"\xd4\xc3\xb2\xa1", b"\x4d\x3c\xb2\xa1") else ">"
+    at = 24
+    while at + 16 <= len(data):
+        _, _, incl, _ = struct.unpack(endian + "IIII", data[at : at + 16])
+        yield data[at + 16 : at + 16 + incl]
+        at += 16 + incl
+
+
+def p_length(buf, at):
+    first = buf[at]
+    if first < 0x80:
+        return first, at + 1
+    return ((first & 0x3F) << 8) | buf[at + 1], at + 2
+
+
+def frame_of_wsm(wsm):
+    """The MessageFrame inside an unsecured WSM, or None."""
+    try:
+        at = 1
+        if wsm[0] & 0x08:
+            count, at = p_length(wsm, at)
+            for _ in range(count):
+                at += 1
+                n, at = p_length(wsm, at)
+                at += n
+        at += 1  # TPID
+        first = wsm[at]
+        at += 1 if first < 0x80 else 2 if first < 0xC0 else 3 if first < 0xE0 else 4
+        _, at = p_length(wsm, at)
+        if wsm[at : at + 2] != b"\x03\x80":
+            return None
+        n = wsm[at + 2]
+        at += 3
+        if n & 0x80:
+            k = n & 0x7F
+            n = int.from_bytes(wsm[at : at + k], "big")
+            at += k
+        return wsm[at : at + n]
+    except IndexError:
+        return None
+
+
+def link_frame(wsm, sender, seq, tx_us):
+    header = b"V2XL" + bytes([1, 40, 0, 0])
+    header += struct.pack(">IIQiiihBB", sender, seq, tx_us, 400000000, -830000000, 500, 2000, 172, 0)
+    return header + wsm
+
+
+def write(target, seeds):
+    out = FUZZ / "corpus" / target
+    out.mkdir(parents=True, exist_ok=True)
+    for s in seeds:
+        (out / hashlib.sha1(s).hexdigest()).write_bytes(s)
+    return len(set(seeds))
+
+
+def main():
+    frames = hex_lines("bsm_hex.txt") + hex_lines("tim_hex.txt")
+    wsms = []
+    for pcap in sorted((ROOT / "pcaps").glob("*.pcap")):
+        taken = 0
+        for pkt in pcap_packets(pcap):
+            i = pkt.find(SNAP)
+            if i < 0:
+                continue
+            wsm = pkt[i + len(SNAP) :]
+            wsms.append(wsm)
+            f = frame_of_wsm(wsm)
+            if f:
+                frames.append(f)
+            taken += 1
+            if taken >= PER_SOURCE:
+                break
+    links = [link_frame(w, 1 + i % 3, i, 1_767_225_600_000_000 + i * 100_000) for i, w in enumerate(wsms)]
+    counts = {
+        "uper_decode": write("uper_decode", frames),
+        "uper_roundtrip": write("uper_roundtrip", frames),
+        "wsmp_dot2": write("wsmp_dot2", wsms + [w[4:] for w in wsms]),
+        "link_frame": write("link_frame", links),
+        "obu_datagram": write("obu_datagram", [b"\x03" + w for w in wsms] + [b"\x00" + l for l in links]),
+    }
+    print(" ".join(f"{k}={v}" for k, v in counts.items()))
+
+
+if __name__ == "__main__":
+    main()

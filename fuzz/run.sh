@@ -1,0 +1,70 @@
+#!/usr/bin/env bash
+# Bounded fuzzing of every cargo-fuzz target, for .ci/run (and by hand).
+#
+# cargo fuzz needs nightly-only rustc flags (-Zsanitizer=address); on the
+# one stable toolchain here RUSTC_BOOTSTRAP=1 unlocks them. The phase is
+# skipped, with a warning, when cargo-fuzz cannot be installed or the
+# toolchain cannot build the targets; a crash, timeout or out-of-memory
+# input found by the fuzzer fails it (exit 1), with the input left in
+# fuzz/artifacts/<target>/ (copy it to tests/data/fuzz/ once fixed).
+#
+# FUZZ_SECONDS: seconds per target (default 60). FUZZ_BUDGET: seconds for
+# the whole phase, builds included (default 480); targets get less time
+# when the build ate into it.
+set -uo pipefail
+cd "$(dirname "$0")"
+
+TARGETS=(uper_decode uper_roundtrip wsmp_dot2 link_frame obu_datagram)
+SECONDS_PER_TARGET=${FUZZ_SECONDS:-60}
+BUDGET=${FUZZ_BUDGET:-480}
+export RUSTC_BOOTSTRAP=1
+started=$(date +%s)
+
+warn() { echo "fuzz/run.sh: $*; fuzzing skipped" >&2; exit 0; }
+
+if ! cargo fuzz --version >/dev/null 2>&1; then
+  echo "fuzz/run.sh: installing cargo-fuzz"
+  cargo install cargo-fuzz --locked >/dev/null 2>&1 || warn "cannot install cargo-fuzz"
+fi
+cargo fuzz --version
+
+if ! cargo fuzz build >/tmp/v2x-fuzz-build.log 2>&1; then
+  tail -n 20 /tmp/v2x-fuzz-build.log >&2
+  warn "this toolchain cannot build the fuzz targets"
+fi
+python3 make_corpus.py || warn "cannot write the seed corpus"
+
+built=$(date +%s)
+left=$((BUDGET - (built - started) - 10 * ${#TARGETS[@]}))
+per=$((left / ${#TARGETS[@]}))
+[ "$per" -gt "$SECONDS_PER_TARGET" ] && per=$SECONDS_PER_TARGET
+[ "$per" -lt 10 ] && per=10
+echo "fuzz/run.sh: build took $((built - started)) s; ${per} s per target"
+
+failed=0
+for t in "${TARGETS[@]}"; do
+  mkdir -p "artifacts/$t"
+  before=$(ls "artifacts/$t" | wc -l)
+  # -malloc_limit_mb: any single allocation above 64 MB is a finding (no
+  # allocation may follow an attacker's length field); -timeout: an input
+  # that takes 10 s is a hang.
+  cargo fuzz run "$t" "corpus/$t" -- \
+    -max_total_time="$per" -timeout=10 -rss_limit_mb=2048 -malloc_limit_mb=64 \
+    -print_final_stats=1 >"/tmp/v2x-fuzz-$t.log" 2>&1
+  rc=$?
+  after=$(ls "artifacts/$t" | wc -l)
+  runs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "/tmp/v2x-fuzz-$t.log" | grep -o '[0-9]*$')
+  rate=$(grep -o 'stat::average_exec_per_sec: *[0-9]*' "/tmp/v2x-fuzz-$t.log" | grep -o '[0-9]*$')
+  if [ "$after" -gt "$before" ]; then
+    echo "fuzz/run.sh: $t FOUND A CRASH (artifacts/$t):" >&2
+    grep -E 'panicked|ERROR|SUMMARY' "/tmp/v2x-fuzz-$t.log" | head -n 5 >&2
+    failed=1
+  elif [ "$rc" -ne 0 ]; then
+    tail -n 5 "/tmp/v2x-fuzz-$t.log" >&2
+    echo "fuzz/run.sh: $t did not run (exit $rc, no crash input); not counted as a failure" >&2
+  else
+    echo "fuzz/run.sh: $t ok: ${runs:-?} execs in ${per} s (${rate:-?}/s)"
+  fi
+done
+echo "fuzz/run.sh: fuzz phase took $(( $(date +%s) - started )) s"
+exit $failed

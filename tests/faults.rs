@@ -1,0 +1,413 @@
+//! Faults (issue 7, part 3), each with asserted behaviour:
+//!
+//! - the RSU process killed (SIGKILL) and restarted with the same
+//!   `--start-at` mid-run, as real processes in a private network namespace:
+//!   the agent keeps the last valid information until it expires (2 s), then
+//!   falls back to the driver, and resumes DSH when messages return;
+//! - a 10 s link outage (`link.outages`), in process on virtual time: the
+//!   same fallback and resumption, deterministically;
+//! - a clock step in a sender (`SenderNode::with_clock_step`, the
+//!   `rsu-emulator --clock-step-ms` flag), in process: reports stamped 5 s
+//!   ahead are dropped as `implausible_future`, 5 s behind as `stale`, by
+//!   sender, and the agent keeps working on the other sender.
+
+#[path = "../v2x-link/tests/common/netns.rs"]
+mod netns;
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
+
+use dsh::{Phase, Sample};
+use obu_agent::{MessageStats, ObuNode};
+use rsu_emulator::{ClockStep, SenderNode};
+use serde_json::Value;
+use v2x_link::{GeoPos, Instant, Medium, Node, NodeId};
+use v2x_scenario::Scenario;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn quick(sets: &[&str]) -> Scenario {
+    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+    Scenario::load(&root().join("scenarios/quick.toml"), &sets).unwrap()
+}
+
+/// `(phase, from_s, to_s)` runs of the trajectory.
+fn phases(samples: &[(f64, String)]) -> Vec<(String, f64, f64)> {
+    let mut out: Vec<(String, f64, f64)> = Vec::new();
+    for (t, p) in samples {
+        match out.last_mut() {
+            Some(last) if last.0 == *p => last.2 = *t,
+            _ => out.push((p.clone(), *t, *t)),
+        }
+    }
+    out
+}
+
+fn phase_name(p: Phase) -> String {
+    match p {
+        Phase::Cruise => "cruise",
+        Phase::Approach => "approach",
+        Phase::InQueue => "in-queue",
+        Phase::Recovery => "recovery",
+        Phase::Fallback => "fallback",
+    }
+    .to_string()
+}
+
+/// Asserts: DSH was active before `lost_s`, kept the plan for about the
+/// validity after it, fell back to the driver, and resumed DSH after
+/// `back_s`.
+fn assert_fallback_and_resume(
+    runs: &[(String, f64, f64)],
+    lost_s: f64,
+    back_s: f64,
+    validity_s: f64,
+) {
+    let active = |p: &str| p == "approach" || p == "in-queue" || p == "recovery";
+    let fb = runs
+        .iter()
+        .position(|r| r.0 == "fallback")
+        .unwrap_or_else(|| panic!("no fallback: {runs:?}"));
+    assert!(
+        fb > 0 && active(&runs[fb - 1].0),
+        "DSH was not active before the fault: {runs:?}"
+    );
+    let (start, end) = (runs[fb].1, runs[fb].2);
+    // The last valid information was kept until it expired.
+    assert!(
+        start >= lost_s + validity_s - 0.5 && start <= lost_s + validity_s + 1.5,
+        "fallback at {start} s; information lost at {lost_s} s, valid {validity_s} s: {runs:?}"
+    );
+    // DSH resumed when messages returned.
+    assert!(
+        end >= back_s - 0.2 && end <= back_s + 2.0,
+        "fallback until {end} s; messages back at {back_s} s: {runs:?}"
+    );
+    let after = runs
+        .get(fb + 1)
+        .unwrap_or_else(|| panic!("never resumed: {runs:?}"));
+    assert!(active(&after.0), "after the fallback: {runs:?}");
+}
+
+// --- processes ------------------------------------------------------------
+
+fn sibling_bin(name: &str) -> PathBuf {
+    let path = PathBuf::from(env!("CARGO_BIN_EXE_v2x")).with_file_name(name);
+    assert!(
+        path.exists(),
+        "{} is missing: run `cargo test --workspace`, which builds the emulator binaries",
+        path.display()
+    );
+    path
+}
+
+fn in_netns(name: &str, body: impl FnOnce()) {
+    if netns::inside() {
+        netns::assert_private();
+        body();
+    } else {
+        assert!(
+            netns::reexec(&["--exact", name, "--nocapture", "--test-threads=1"]),
+            "the namespaced run of {name} failed (see its output above)"
+        );
+    }
+}
+
+fn wait(mut child: Child, what: &str, limit: Duration) -> std::process::ExitStatus {
+    let deadline = std::time::Instant::now() + limit;
+    loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            return status;
+        }
+        if std::time::Instant::now() > deadline {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("{what} did not finish within {limit:?}");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+fn read_trajectory(path: &Path) -> Vec<(f64, String)> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let (t, phase) = (col("t_s"), col("phase"));
+    lines
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            (f[t].parse().unwrap(), f[phase].to_string())
+        })
+        .collect()
+}
+
+#[test]
+fn rsu_killed_and_restarted_mid_run() {
+    in_netns("rsu_killed_and_restarted_mid_run", || {
+        const SCALE: f64 = 10.0;
+        // Scenario seconds: DSH activates at ~10 s; the RSU dies at 18 s
+        // and comes back 10 s later, early enough to plan the approach again.
+        const KILL_S: f64 = 18.0;
+        const RESTART_S: f64 = 28.0;
+        let dir = tempfile::tempdir().unwrap();
+        let start_at = SystemTime::now()
+            .duration_since(UNIX_EPOCH)
+            .unwrap()
+            .as_millis() as u64
+            + 800;
+        let spawn = |bin: &str, extra: &[&str], name: &str| {
+            let mut cmd = Command::new(sibling_bin(bin));
+            cmd.current_dir(root())
+                .args(extra)
+                .args(["--scenario", "scenarios/quick.toml"])
+                .args(["--time-scale", &SCALE.to_string()])
+                .args(["--start-at", &start_at.to_string()])
+                .arg("--out")
+                .arg(dir.path().join(name))
+                .stdout(std::fs::File::create(dir.path().join(format!("{name}.out"))).unwrap())
+                .stderr(std::fs::File::create(dir.path().join(format!("{name}.log"))).unwrap())
+                .stdin(Stdio::null());
+            cmd.spawn()
+                .unwrap_or_else(|e| panic!("starting {bin}: {e}"))
+        };
+        let wall_of = |scenario_s: f64| {
+            UNIX_EPOCH
+                + Duration::from_millis(start_at)
+                + Duration::from_secs_f64(scenario_s / SCALE)
+        };
+        let sleep_until = |t: SystemTime| {
+            if let Ok(d) = t.duration_since(SystemTime::now()) {
+                std::thread::sleep(d);
+            }
+        };
+        // No UAV: the RSU is the only source of queue information.
+        let obu = spawn("obu-agent", &[], "obu");
+        let mut rsu = spawn("rsu-emulator", &["--role", "rsu"], "rsu-1");
+        sleep_until(wall_of(KILL_S));
+        rsu.kill().expect("SIGKILL to the RSU we started");
+        let status = rsu.wait().unwrap();
+        assert!(!status.success(), "the RSU was killed: {status}");
+        sleep_until(wall_of(RESTART_S));
+        let rsu2 = spawn("rsu-emulator", &["--role", "rsu"], "rsu-2");
+        let limit = Duration::from_secs_f64(110.0 / SCALE + 60.0);
+        let obu_status = wait(obu, "obu-agent", limit);
+        let rsu_status = wait(rsu2, "restarted rsu-emulator", limit);
+        let log = |n: &str| std::fs::read_to_string(dir.path().join(n)).unwrap_or_default();
+        assert!(
+            obu_status.success(),
+            "obu-agent: {obu_status}\n{}",
+            log("obu.log")
+        );
+        assert!(
+            rsu_status.success(),
+            "rsu-emulator: {rsu_status}\n{}",
+            log("rsu-2.log")
+        );
+        let m: Value = serde_json::from_str(&log("obu/metrics.json")).unwrap();
+        let runs = phases(&read_trajectory(&dir.path().join("obu/trajectory.csv")));
+        println!("FAULT rsu kill/restart: phases {runs:?}; fallbacks {}; replans {}; speed at BOQ {}; accepted {}",
+            m["fallbacks"], m["replans"], m["speed_at_boq_mps"], m["messages"]["accepted"]);
+        assert!(m["fallbacks"].as_u64().unwrap() >= 1, "{m:#}");
+        // The first frame of the restarted RSU arrives within its first
+        // 100 ms interval plus the link latency.
+        assert_fallback_and_resume(&runs, KILL_S, RESTART_S + 0.2, 2.0);
+        // Both RSU lives delivered messages: none from the dead one after
+        // the kill, and the restarted one's were accepted.
+        let rsu_sender = &m["messages"]["senders"]["1"];
+        assert!(
+            rsu_sender["accepted"].as_u64().unwrap() > 300,
+            "{rsu_sender:#}"
+        );
+        let v_boq = m["speed_at_boq_mps"].as_f64().expect("reached the BOQ");
+        assert!((v_boq - 5.0).abs() < 1.0, "speed at the BOQ {v_boq} m/s");
+    });
+}
+
+// --- in process, on virtual time ------------------------------------------
+
+struct Outcome {
+    samples: Vec<Sample>,
+    metrics: dsh::Metrics,
+    messages: MessageStats,
+}
+
+/// The RSU, the UAV and the agent of `scenario` on the in-memory medium,
+/// stepped as `v2x::emulate` does, with `wrap` applied to each sender.
+fn run_in_process(scenario: &Scenario, wrap: impl Fn(SenderNode) -> SenderNode) -> Outcome {
+    let epoch = Instant::from_millis(scenario.run.start_unix_ms);
+    let origin = scenario.road.position_at(0.0);
+    let mut medium = Medium::new(
+        &scenario.link,
+        scenario.run.seed,
+        epoch,
+        GeoPos::new(origin.lat, origin.lon),
+    )
+    .unwrap();
+    let psid = scenario.run.psid;
+    let mut senders = vec![wrap(SenderNode::rsu(scenario, 0, epoch, psid).unwrap())];
+    if let Some(uav) = SenderNode::uav(scenario, epoch, psid) {
+        senders.push(wrap(uav));
+    }
+    let mut obu = ObuNode::new(
+        scenario,
+        scenario.dsh.profile,
+        NodeId(100),
+        epoch,
+        v2x_codec::PSID_BSM,
+    );
+    let mut index = HashMap::new();
+    for (i, s) in senders.iter().enumerate() {
+        medium.add_node(s.id(), s.position()).unwrap();
+        index.insert(s.id(), i);
+    }
+    medium.add_node(obu.id(), obu.position()).unwrap();
+    while !obu.is_done() {
+        let now = senders
+            .iter()
+            .filter_map(|s| s.poll_timeout())
+            .chain(obu.poll_timeout())
+            .chain(medium.poll_timeout())
+            .min()
+            .unwrap();
+        while let Some(d) = medium.poll_delivery(now) {
+            match index.get(&d.rx) {
+                Some(&i) => senders[i].handle_datagram(now, &d.frame, d.rx_power_dbm),
+                None => obu.handle_datagram(now, &d.frame, d.rx_power_dbm),
+            }
+        }
+        let nodes = senders
+            .iter_mut()
+            .map(|s| s as &mut dyn Node)
+            .chain([&mut obu as &mut dyn Node]);
+        for node in nodes {
+            if node.poll_timeout().is_some_and(|t| t <= now) {
+                node.handle_timeout(now);
+                medium.set_position(node.id(), node.position()).unwrap();
+            }
+            while let Some(frame) = node.poll_transmit(now) {
+                medium.transmit(now, frame).unwrap();
+            }
+        }
+    }
+    let (metrics, _, messages) = obu.finish();
+    Outcome {
+        samples: obu.samples().to_vec(),
+        metrics,
+        messages,
+    }
+}
+
+fn runs_of(samples: &[Sample]) -> Vec<(String, f64, f64)> {
+    phases(
+        &samples
+            .iter()
+            .map(|s| (s.t_s, phase_name(s.phase)))
+            .collect::<Vec<_>>(),
+    )
+}
+
+#[test]
+fn ten_second_link_outage_falls_back_and_resumes() {
+    let s = quick(&["link.outages=[{start_s=20.0,end_s=30.0}]"]);
+    let out = run_in_process(&s, |n| n);
+    let runs = runs_of(&out.samples);
+    println!(
+        "FAULT outage 20-30 s: phases {runs:?}; fallbacks {}; replans {}; speed at BOQ {:?}; {}",
+        out.metrics.fallbacks,
+        out.metrics.replans,
+        out.metrics.speed_at_boq_mps,
+        out.messages.summary()
+    );
+    assert_eq!(out.metrics.fallbacks, 1, "{runs:?}");
+    assert_fallback_and_resume(&runs, 20.0, 30.0, 2.0);
+    let v = out.metrics.speed_at_boq_mps.expect("reached the BOQ");
+    assert!((v - 5.0).abs() < 1.0, "speed at the BOQ {v} m/s");
+    // Deterministic: the same run twice gives the same trajectory.
+    let again = run_in_process(&s, |n| n);
+    assert_eq!(again.samples.len(), out.samples.len());
+    assert_eq!(again.metrics.speed_at_boq_mps, out.metrics.speed_at_boq_mps);
+}
+
+fn step(s: &Scenario, at_s: f64, offset_ms: i64) -> ClockStep {
+    ClockStep {
+        at: Instant::from_millis(s.run.start_unix_ms) + Duration::from_secs_f64(at_s),
+        offset_ms,
+    }
+}
+
+#[test]
+fn a_sender_clock_step_is_dropped_by_reason_and_the_agent_keeps_working() {
+    let s = quick(&[]);
+    // The RSU's clock jumps 5 s ahead at 15 s; the UAV is fine.
+    let ahead = run_in_process(&s, |n| {
+        if n.id() == NodeId(1) {
+            n.with_clock_step(step(&s, 15.0, 5_000))
+        } else {
+            n
+        }
+    });
+    let rsu = &ahead.messages.senders[&1];
+    let future = rsu
+        .dropped
+        .0
+        .get("implausible_future")
+        .copied()
+        .unwrap_or(0);
+    println!(
+        "FAULT clock +5 s: rsu {rsu:?}; speed at BOQ {:?}",
+        ahead.metrics.speed_at_boq_mps
+    );
+    // 15 s .. the end of the run at 10 Hz, while in range.
+    assert!(future > 300, "{rsu:?}");
+    assert!(rsu.accepted > 20, "before the step: {rsu:?}");
+    assert!(ahead.messages.senders[&2].accepted > 500);
+    let v = ahead.metrics.speed_at_boq_mps.expect("reached the BOQ");
+    assert!((v - 5.0).abs() < 1.0, "speed at the BOQ {v} m/s");
+    assert_eq!(ahead.metrics.fallbacks, 0);
+
+    // The UAV's clock jumps 5 s back: its reports look older than their
+    // 2 s validity.
+    let behind = run_in_process(&s, |n| {
+        if n.id() == NodeId(2) {
+            n.with_clock_step(step(&s, 15.0, -5_000))
+        } else {
+            n
+        }
+    });
+    let uav = &behind.messages.senders[&2];
+    println!(
+        "FAULT clock -5 s: uav received {} accepted {} dropped {}; speed at BOQ {:?}",
+        uav.received,
+        uav.accepted,
+        uav.dropped.summary(),
+        behind.metrics.speed_at_boq_mps
+    );
+    assert!(
+        uav.dropped.0.get("stale").copied().unwrap_or(0) > 300,
+        "{uav:?}"
+    );
+    let v = behind.metrics.speed_at_boq_mps.expect("reached the BOQ");
+    assert!((v - 5.0).abs() < 1.0, "speed at the BOQ {v} m/s");
+
+    // Both senders' clocks jump ahead: no valid information is left, the
+    // agent falls back to the driver and still reaches the queue.
+    let both = run_in_process(&s, |n| n.with_clock_step(step(&s, 20.0, 5_000)));
+    let runs = runs_of(&both.samples);
+    println!("FAULT clock +5 s, both: phases {runs:?}");
+    assert!(both.metrics.fallbacks >= 1, "{runs:?}");
+    let fb = runs.iter().find(|r| r.0 == "fallback").unwrap();
+    assert!(
+        (21.5..=23.5).contains(&fb.1),
+        "fallback at {} s: {runs:?}",
+        fb.1
+    );
+    assert!(
+        both.metrics.speed_at_boq_mps.is_some(),
+        "the driver reached the queue"
+    );
+}

@@ -1,0 +1,568 @@
+//! Hostile input (issue 7, part 2), in a private network namespace the test
+//! makes itself: while `rsu-emulator --role rsu`, `--role uav` and
+//! `obu-agent` run quick.toml at `--time-scale 10`, the `flood` example
+//! (`v2x-link/examples/flood.rs`) sends to the group as fast as it can for
+//! several seconds: random bytes, truncated and bit-flipped valid frames,
+//! wrong magic and version, unknown messageIds, implausible QueueWarnings
+//! (BOQ behind FOQ, queue speed over the limit, positions 100 km away),
+//! replays, and datagrams of 0 and 65,507 octets. The agent must keep its
+//! control tick on time, its memory bounded, count every datagram in exactly
+//! one bucket (delivered or dropped by reason), and still meet the queue
+//! within 1 m/s of queue speed. The same for the RSU flooded with garbage
+//! BSMs. The in-process tests at the end are the property tests of the
+//! `link_frame` and `obu_datagram` fuzz targets on the stable toolchain.
+
+#[path = "../v2x-link/tests/common/netns.rs"]
+mod netns;
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::Mutex;
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde_json::Value;
+
+/// One namespaced flood at a time: they compete for the same two cores.
+static SERIAL: Mutex<()> = Mutex::new(());
+
+const SCALE: f64 = 10.0;
+/// Wall seconds of flooding: from before activation (scenario ~10 s) to past
+/// the BOQ (scenario ~55 s).
+const FLOOD_S: f64 = 7.0;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn sibling_bin(name: &str) -> PathBuf {
+    let v2x = PathBuf::from(env!("CARGO_BIN_EXE_v2x"));
+    let path = v2x.with_file_name(name);
+    assert!(
+        path.exists(),
+        "{} is missing: run `cargo test --workspace`, which builds the emulator binaries \
+         and v2x-link's examples",
+        path.display()
+    );
+    path
+}
+
+fn flood_bin() -> PathBuf {
+    let v2x = PathBuf::from(env!("CARGO_BIN_EXE_v2x"));
+    let dir = v2x.parent().unwrap().join("examples");
+    let path = dir.join(format!("flood{}", std::env::consts::EXE_SUFFIX));
+    assert!(
+        path.exists(),
+        "{} is missing: run `cargo test --workspace` (it builds v2x-link's examples) or \
+         `cargo build -p v2x-link --example flood`",
+        path.display()
+    );
+    path
+}
+
+fn in_netns(name: &str, body: impl FnOnce()) {
+    if netns::inside() {
+        netns::assert_private();
+        body();
+    } else {
+        let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+        assert!(
+            netns::reexec(&["--exact", name, "--nocapture", "--test-threads=1"]),
+            "the namespaced run of {name} failed (see its output above)"
+        );
+    }
+}
+
+fn wait(mut child: Child, what: &str, limit: Duration) -> std::process::ExitStatus {
+    let deadline = std::time::Instant::now() + limit;
+    loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            return status;
+        }
+        if std::time::Instant::now() > deadline {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("{what} did not finish within {limit:?}");
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+/// The namespace's UDP counters (`/proc/net/snmp`): what the kernel itself
+/// dropped because a socket's receive buffer was full.
+fn udp_snmp() -> (u64, u64) {
+    let snmp = std::fs::read_to_string("/proc/net/snmp").unwrap_or_default();
+    let mut lines = snmp.lines().filter(|l| l.starts_with("Udp:"));
+    let (Some(names), Some(values)) = (lines.next(), lines.next()) else {
+        return (0, 0);
+    };
+    let get = |key: &str| {
+        names
+            .split_whitespace()
+            .position(|n| n == key)
+            .and_then(|i| values.split_whitespace().nth(i))
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(0)
+    };
+    (get("InDatagrams"), get("RcvbufErrors"))
+}
+
+struct Flooded {
+    obu: Value,
+    rsu: Value,
+    flood: String,
+    logs: String,
+    kernel_rcvbuf_errors: u64,
+}
+
+/// rsu + uav + obu on quick.toml, with `flood --target <target>` for
+/// [`FLOOD_S`] wall seconds from the start.
+fn flooded_run(dir: &Path, target: &str) -> Flooded {
+    let start_at = SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .unwrap()
+        .as_millis() as u64
+        + 800;
+    let (_, rcvbuf_before) = udp_snmp();
+    let spawn = |bin: PathBuf, extra: &[&str], name: &str| {
+        let mut cmd = Command::new(bin);
+        cmd.current_dir(root())
+            .args(extra)
+            .args(["--scenario", "scenarios/quick.toml"])
+            .args(["--time-scale", &SCALE.to_string()])
+            .args(["--start-at", &start_at.to_string()])
+            .arg("--out")
+            .arg(dir.join(name))
+            .stdout(std::fs::File::create(dir.join(format!("{name}.out"))).unwrap())
+            .stderr(std::fs::File::create(dir.join(format!("{name}.log"))).unwrap())
+            .stdin(Stdio::null());
+        cmd.spawn()
+            .unwrap_or_else(|e| panic!("starting {name}: {e}"))
+    };
+    let rsu = spawn(sibling_bin("rsu-emulator"), &["--role", "rsu"], "rsu");
+    let uav = spawn(sibling_bin("rsu-emulator"), &["--role", "uav"], "uav");
+    let obu = spawn(sibling_bin("obu-agent"), &[], "obu");
+    // At the lowest CPU priority: over the air the attacker has its own
+    // CPU; here it shares two cores with the nodes it attacks, and must not
+    // win by taking their CPU instead of by what it sends.
+    let flood = Command::new("nice")
+        .args(["-n", "19"])
+        .arg(flood_bin())
+        .args(["--target", target, "--duration-s", &FLOOD_S.to_string()])
+        .args(["--start-at", &start_at.to_string()])
+        .args(["--time-scale", &SCALE.to_string()])
+        .stdout(std::fs::File::create(dir.join("flood.out")).unwrap())
+        .stderr(std::fs::File::create(dir.join("flood.log")).unwrap())
+        .spawn()
+        .expect("starting flood");
+    let limit = Duration::from_secs_f64(110.0 / SCALE + 60.0);
+    let flood_status = wait(flood, "flood", limit);
+    let statuses = [
+        ("obu-agent", wait(obu, "obu-agent", limit)),
+        ("rsu", wait(rsu, "rsu-emulator --role rsu", limit)),
+        ("uav", wait(uav, "rsu-emulator --role uav", limit)),
+    ];
+    let (_, rcvbuf_after) = udp_snmp();
+    let mut logs = String::new();
+    for name in ["rsu", "uav", "obu", "flood"] {
+        for ext in ["out", "log"] {
+            let text =
+                std::fs::read_to_string(dir.join(format!("{name}.{ext}"))).unwrap_or_default();
+            // The agent's log may be long under a flood; keep the tail.
+            let tail: String = text
+                .chars()
+                .rev()
+                .take(4000)
+                .collect::<Vec<_>>()
+                .into_iter()
+                .rev()
+                .collect();
+            logs.push_str(&format!("--- {name}.{ext}\n{tail}\n"));
+        }
+    }
+    assert!(
+        flood_status.success(),
+        "flood failed: {flood_status}\n{logs}"
+    );
+    for (what, status) in statuses {
+        assert!(
+            status.success(),
+            "{what} failed under the flood: {status}\n{logs}"
+        );
+    }
+    let read = |p: PathBuf| -> Value {
+        serde_json::from_str(
+            &std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}\n{logs}", p.display())),
+        )
+        .unwrap()
+    };
+    Flooded {
+        obu: read(dir.join("obu/metrics.json")),
+        rsu: read(dir.join("rsu/sender.json")),
+        flood: std::fs::read_to_string(dir.join("flood.out")).unwrap(),
+        logs,
+        kernel_rcvbuf_errors: rcvbuf_after.saturating_sub(rcvbuf_before),
+    }
+}
+
+fn flood_count(out: &str, key: &str) -> u64 {
+    out.lines()
+        .find_map(|l| l.strip_prefix(&format!("{key}=")))
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("flood printed no {key}=: {out}"))
+}
+
+fn u(v: &Value) -> u64 {
+    v.as_u64().unwrap_or(0)
+}
+
+fn dropped(v: &Value, kind: &str) -> u64 {
+    u(&v[kind])
+}
+
+/// Every datagram the agent's socket read is in exactly one bucket.
+fn assert_accounted(obu: &Value) {
+    let link = &obu["link"];
+    let link_dropped: u64 = link["dropped"]
+        .as_object()
+        .expect("link.dropped")
+        .values()
+        .map(u)
+        .sum();
+    assert_eq!(
+        u(&link["received"]),
+        u(&link["own"]) + u(&link["delivered"]) + link_dropped,
+        "link counters do not add up: {link:#}"
+    );
+    let m = &obu["messages"];
+    assert_eq!(
+        u(&m["received"]),
+        u(&link["delivered"]),
+        "the agent handled {} frames, the link delivered {}",
+        m["received"],
+        link["delivered"]
+    );
+    let node_dropped: u64 = m["dropped"].as_object().unwrap().values().map(u).sum();
+    assert_eq!(
+        u(&m["received"]),
+        u(&m["accepted"]) + node_dropped,
+        "agent counters do not add up: {m:#}"
+    );
+}
+
+#[test]
+fn obu_agent_under_a_flood_keeps_working() {
+    in_netns("obu_agent_under_a_flood_keeps_working", || {
+        let dir = tempfile::tempdir().unwrap();
+        let run = flooded_run(dir.path(), "obu");
+        let (m, logs) = (&run.obu, &run.logs);
+        let sent = flood_count(&run.flood, "total");
+        let rate = flood_count(&run.flood, "rate_per_s");
+        let rt = &m["runtime"];
+        let link_dropped = &m["link"]["dropped"];
+        let node_dropped = &m["messages"]["dropped"];
+        println!(
+            "FLOOD obu: sent {sent} datagrams ({rate}/s) for {FLOOD_S} s; kernel rcvbuf drops {}; \
+             tick lateness p50 {} p99 {} max {} ms (wall, time scale {SCALE}); peak RSS {} KiB; \
+             speed at BOQ {}; link {}; agent {}",
+            run.kernel_rcvbuf_errors,
+            rt["tick_lateness_ms_p50"],
+            rt["tick_lateness_ms_p99"],
+            rt["tick_lateness_ms_max"],
+            rt["peak_rss_kib"],
+            m["speed_at_boq_mps"],
+            m["link"],
+            m["messages"]["dropped"],
+        );
+        assert!(
+            sent > 10_000,
+            "the flood sent only {sent} datagrams\n{logs}"
+        );
+        // Every kind of hostile datagram was sent.
+        for kind in [
+            "random",
+            "truncated",
+            "bitflip",
+            "bad_magic",
+            "bad_version",
+            "unknown_id",
+            "boq_behind_foq",
+            "over_speed",
+            "far_away",
+            "replay",
+            "empty",
+            "max_size",
+        ] {
+            assert!(flood_count(&run.flood, kind) > 100, "{kind}: {}", run.flood);
+        }
+        assert_accounted(m);
+        // Each reached the agent and was counted under its own reason.
+        for kind in ["link_bad_magic", "link_version", "link_truncated"] {
+            assert!(
+                dropped(link_dropped, kind) > 0,
+                "link drop {kind}: {link_dropped:#}"
+            );
+        }
+        for kind in [
+            "decode_unknown_message_id",
+            "implausible_boq_behind_foq",
+            "implausible_queue_speed",
+            "implausible_sender_far",
+            "duplicate",
+            "stale",
+        ] {
+            assert!(
+                dropped(node_dropped, kind) > 0,
+                "agent drop {kind}: {node_dropped:#}"
+            );
+        }
+        let framing_or_decode: u64 = node_dropped
+            .as_object()
+            .unwrap()
+            .iter()
+            .filter(|(k, _)| k.starts_with("framing_") || k.starts_with("decode_"))
+            .map(|(_, v)| u(v))
+            .sum();
+        assert!(framing_or_decode > 100, "{node_dropped:#}");
+        // Valid messages still got through from both senders.
+        for id in ["1", "2"] {
+            let s = &m["messages"]["senders"][id];
+            assert!(u(&s["accepted"]) > 50, "sender {id}: {s:#}\n{logs}");
+        }
+        // The task: meet the queue at queue speed.
+        let v_boq = m["speed_at_boq_mps"]
+            .as_f64()
+            .unwrap_or_else(|| panic!("the car never reached the BOQ: {m:#}\n{logs}"));
+        assert!(
+            (v_boq - 5.0).abs() < 1.0,
+            "speed at the BOQ {v_boq} m/s\n{logs}"
+        );
+        // The control loop stayed on time: p99 lateness within two 100 Hz
+        // ticks of wall time (at time scale 10 a scenario tick is 1 ms of
+        // wall time; the loop runs the ticks it missed, so the trajectory
+        // is that of an on-time loop, only the information arrives later).
+        let p99 = rt["tick_lateness_ms_p99"].as_f64().expect("tick lateness");
+        assert!(
+            p99 <= 20.0,
+            "control tick lateness p99 {p99} ms wall\n{logs}"
+        );
+        assert!(u(&rt["ticks"]) > 5_000, "{rt:#}");
+        // Memory bounded: 65,507-octet datagrams at full rate must not pile up.
+        let rss = u(&rt["peak_rss_kib"]);
+        assert!(rss > 0 && rss < 256 * 1024, "peak RSS {rss} KiB");
+    });
+}
+
+#[test]
+fn rsu_emulator_under_a_bsm_flood_keeps_broadcasting() {
+    in_netns("rsu_emulator_under_a_bsm_flood_keeps_broadcasting", || {
+        let dir = tempfile::tempdir().unwrap();
+        let run = flooded_run(dir.path(), "rsu");
+        let r = &run.rsu;
+        let stats = &r["stats"];
+        println!(
+            "FLOOD rsu: sent {} datagrams ({}/s); kernel rcvbuf drops {}; RSU sent {} QW {} SH; \
+             heard {} BSMs from the ego; tick lateness p99 {} ms max {} ms; peak RSS {} KiB; \
+             link dropped {}; node dropped {}; received {} other heard {}",
+            flood_count(&run.flood, "total"),
+            flood_count(&run.flood, "rate_per_s"),
+            run.kernel_rcvbuf_errors,
+            stats["queue_warnings_sent"],
+            stats["speed_harmonizations_sent"],
+            stats["bsms_heard"]["100"],
+            r["tick_lateness_ms_p99"],
+            r["tick_lateness_ms_max"],
+            r["peak_rss_kib"],
+            r["link_dropped"],
+            stats["dropped"],
+            stats["received"],
+            stats["other_heard"],
+        );
+        assert!(flood_count(&run.flood, "total") > 10_000, "{}", run.flood);
+        // 110 s at 10 Hz: 1100 QueueWarnings; a late timer skips the
+        // intervals it missed, so at least 91 % must still go out.
+        let qw = u(&stats["queue_warnings_sent"]);
+        assert!(
+            (1000..=1101).contains(&qw),
+            "{qw} QueueWarnings sent\n{}",
+            run.logs
+        );
+        // The garbage BSMs were heard (as BSMs from unknown ids) and the
+        // broken frames counted by reason; the ego's own BSMs still came in.
+        assert!(u(&stats["bsms_heard"]["100"]) > 100, "{stats:#}");
+        let heard: u64 = stats["bsms_heard"]
+            .as_object()
+            .unwrap()
+            .values()
+            .map(u)
+            .sum();
+        assert!(heard > u(&stats["bsms_heard"]["100"]) + 100, "{stats:#}");
+        let node_dropped: u64 = stats["dropped"].as_object().unwrap().values().map(u).sum();
+        assert!(node_dropped > 100, "{stats:#}");
+        assert_eq!(
+            u(&stats["received"]),
+            u(&r["link_delivered"]),
+            "the RSU handled what its link delivered"
+        );
+        // The node's bookkeeping stays bounded: `bsms_heard` is per sender.
+        let senders = stats["bsms_heard"].as_object().unwrap().len();
+        assert!(
+            senders <= rsu_emulator::MAX_TRACKED_VEHICLES + 1,
+            "{senders} BSM senders tracked"
+        );
+        let p99 = r["tick_lateness_ms_p99"].as_f64().expect("tick lateness");
+        assert!(p99 <= 50.0, "tick lateness p99 {p99} ms wall");
+        let rss = u(&r["peak_rss_kib"]);
+        assert!(rss > 0 && rss < 256 * 1024, "peak RSS {rss} KiB");
+        // And the agent next to it still met the queue.
+        let v_boq = run.obu["speed_at_boq_mps"]
+            .as_f64()
+            .expect("reached the BOQ");
+        assert!((v_boq - 5.0).abs() < 1.0, "speed at the BOQ {v_boq} m/s");
+    });
+}
+
+// In-process property tests: the `link_frame` and `obu_datagram` fuzz
+// targets' properties on the stable toolchain, seeded.
+
+mod inproc {
+    use super::*;
+    use obu_agent::ObuNode;
+    use rsu_emulator::SenderNode;
+    use v2x_link::frame::{LinkFrame, LinkFrameRepr, HEADER_LEN, MAX_DATAGRAM};
+    use v2x_link::{GeoPos, Instant, Node, NodeId, TxMeta};
+    use v2x_scenario::Scenario;
+
+    fn quick() -> Scenario {
+        Scenario::load(&root().join("scenarios/quick.toml"), &[]).unwrap()
+    }
+
+    /// Valid link frames of the kinds the emulators send, at `now`.
+    fn valid_frames(scenario: &Scenario, epoch: Instant, now: Instant) -> Vec<Vec<u8>> {
+        let mut rsu = SenderNode::rsu(scenario, 0, epoch, 0x20).unwrap();
+        let mut uav = SenderNode::uav(scenario, epoch, 0x20).unwrap();
+        let mut out = Vec::new();
+        for t in 0..30u32 {
+            let at = now + Duration::from_millis(100) * t;
+            for n in [&mut rsu as &mut dyn Node, &mut uav] {
+                n.handle_timeout(at);
+                while let Some(f) = n.poll_transmit(at) {
+                    out.push(f);
+                }
+            }
+        }
+        out
+    }
+
+    fn mutate(rng: &mut ChaCha8Rng, frame: &[u8]) -> Vec<u8> {
+        let mut v = frame.to_vec();
+        match rng.gen_range(0..5) {
+            0 => v.truncate(rng.gen_range(0..v.len())),
+            1 => {
+                for _ in 0..rng.gen_range(1..8) {
+                    let bit = rng.gen_range(0..v.len() * 8);
+                    v[bit / 8] ^= 0x80 >> (bit % 8);
+                }
+            }
+            2 => {
+                let i = rng.gen_range(HEADER_LEN.min(v.len())..v.len());
+                v[i] = rng.gen();
+            }
+            3 => {
+                let at = rng.gen_range(0..v.len());
+                let n = rng.gen_range(1..64);
+                v.splice(at..at, (0..n).map(|_| rng.gen::<u8>()));
+            }
+            _ => {
+                let len = rng.gen_range(0..200);
+                v = (0..len).map(|_| rng.gen()).collect();
+            }
+        }
+        v
+    }
+
+    #[test]
+    fn link_frame_view_never_panics_and_re_emits() {
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let s = quick();
+        let epoch = Instant::from_millis(s.run.start_unix_ms);
+        let frames = valid_frames(&s, epoch, epoch + Duration::from_secs(20));
+        let (mut ok, mut bad) = (0, 0);
+        for i in 0..20_000 {
+            let input = mutate(&mut rng, &frames[i % frames.len()]);
+            match LinkFrame::new_checked(&input[..]) {
+                Ok(f) => {
+                    ok += 1;
+                    let meta = f.meta();
+                    assert_eq!(f.header_len() + f.payload().len(), input.len());
+                    let mut out = Vec::new();
+                    LinkFrameRepr { meta }.emit(f.payload(), &mut out);
+                    let again = LinkFrame::new_checked(&out[..]).unwrap();
+                    assert_eq!(again.meta(), meta);
+                    assert_eq!(again.payload(), f.payload());
+                }
+                Err(e) => {
+                    bad += 1;
+                    assert!(!e.kind().is_empty());
+                }
+            }
+            if let Err(reason) = v2x_link::wsm::parse_frame(&input) {
+                assert!(!reason.kind().is_empty());
+            }
+        }
+        assert!(ok > 1000 && bad > 1000, "ok {ok} bad {bad}");
+        let max = vec![0u8; MAX_DATAGRAM + 1];
+        assert!(LinkFrame::new_checked(&max[..]).is_err());
+    }
+
+    #[test]
+    fn obu_datagram_handler_counts_every_input() {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let s = quick();
+        let epoch = Instant::from_millis(s.run.start_unix_ms);
+        let mut obu = ObuNode::new(
+            &s,
+            dsh::Profile::SingleSigmoid,
+            NodeId(100),
+            epoch,
+            v2x_codec::PSID_BSM,
+        );
+        let now = epoch + Duration::from_secs(20);
+        obu.handle_timeout(now);
+        while obu.poll_transmit(now).is_some() {}
+        let frames = valid_frames(&s, epoch, now - Duration::from_secs(1));
+        let n = 30_000u64;
+        for i in 0..n as usize {
+            let input = if i % 10 == 0 {
+                frames[i % frames.len()].clone()
+            } else if i % 10 == 1 {
+                // A WSM of random octets behind a valid header from a
+                // random sender: exercises the per-sender bound.
+                let meta = TxMeta {
+                    sender: NodeId(rng.gen()),
+                    seq: 0,
+                    tx_time: now,
+                    position: GeoPos::new(40.0, -83.0),
+                    tx_power_dbm: 20.0,
+                    channel: 172,
+                };
+                let wsm: Vec<u8> = (0..rng.gen_range(0..64)).map(|_| rng.gen()).collect();
+                let mut out = Vec::new();
+                LinkFrameRepr { meta }.emit(&wsm, &mut out);
+                out
+            } else {
+                mutate(&mut rng, &frames[i % frames.len()])
+            };
+            obu.handle_datagram(now, &input, None);
+        }
+        let m = obu.message_stats();
+        assert_eq!(m.received, n);
+        assert_eq!(m.accepted + m.dropped.total(), n, "{}", m.summary());
+        assert!(m.senders.len() <= obu_agent::MAX_TRACKED_SENDERS + 1);
+        assert!(m.accepted > 100, "{}", m.summary());
+        assert!(m.dropped.0.contains_key("duplicate"), "{}", m.summary());
+        let per_sender: u64 = m.senders.values().map(|s| s.received).sum();
+        assert_eq!(per_sender, n);
+    }
+}
