@@ -16,7 +16,7 @@ use std::sync::Once;
 static FONT: &[u8] = include_bytes!("fonts/DejaVuSans.ttf");
 static REGISTER: Once = Once::new();
 
-fn ensure_font() {
+pub(crate) fn ensure_font() {
     REGISTER.call_once(|| {
         // The bytes are a valid TrueType font, checked by the figure tests.
         let _ = register_font("sans-serif", FontStyle::Normal, FONT);

@@ -8,5 +8,7 @@ pub mod cli_codec;
 pub mod cli_link;
 pub mod emulate;
 pub mod figures;
+pub mod plot;
 pub mod run;
+pub mod sweep;
 pub use v2x_scenario as scenario;

@@ -25,6 +25,10 @@ enum Command {
     Run(v2x::run::RunArgs),
     /// Look at the emulated link a scenario describes (`v2x link characterize`).
     Link(v2x::cli_link::LinkArgs),
+    /// Many runs over a grid of scenario parameters, in parallel, to CSV and figures.
+    Sweep(v2x::sweep::SweepArgs),
+    /// Figures of a sweep's results (line plots with 95 % CIs, heatmaps).
+    Plot(v2x::plot::PlotArgs),
 }
 
 fn main() -> ExitCode {
@@ -34,6 +38,8 @@ fn main() -> ExitCode {
         Command::Encode(args) => v2x::cli_codec::encode_cmd(args),
         Command::Run(args) => v2x::run::execute(args).map(|()| ExitCode::SUCCESS),
         Command::Link(args) => v2x::cli_link::link_cmd(args),
+        Command::Sweep(args) => v2x::sweep::execute(args).map(|()| ExitCode::SUCCESS),
+        Command::Plot(args) => v2x::plot::execute(args).map(|()| ExitCode::SUCCESS),
     };
     match result {
         Ok(code) => code,

@@ -1,0 +1,345 @@
+//! `v2x sweep` and `v2x plot`: a small sweep is deterministic whatever
+//! `--jobs`, its CSV has the expected rows and columns, and two effects the
+//! experiments rely on hold on quick.toml (long loss bursts delay activation;
+//! delay compensation removes the speed excess a growing queue causes).
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use v2x::sweep::{run_sweep, Grid, Table};
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn quick() -> String {
+    std::fs::read_to_string(root().join("scenarios/quick.toml")).unwrap()
+}
+
+fn v2x(args: &[&str]) -> String {
+    let out = Command::new(env!("CARGO_BIN_EXE_v2x"))
+        .args(args)
+        .current_dir(root())
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "v2x {args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout).unwrap()
+}
+
+fn sweep(grid: &str, seeds_from: Option<u64>) -> Table {
+    let mut text = grid.to_string();
+    if let Some(b) = seeds_from {
+        text = format!("base_seed = {b}\n{text}");
+    }
+    let grid = Grid::from_toml_str(&text).unwrap();
+    run_sweep(&quick(), &grid, 2, false).unwrap().0
+}
+
+/// Mean of `metric` over the rows where `column == value` (absent counts as
+/// `absent`).
+fn mean_where(t: &Table, column: &str, value: &str, metric: &str, absent: f64) -> f64 {
+    let cells = t.cells(column).unwrap();
+    let values = t.numbers(metric).unwrap();
+    let picked: Vec<f64> = cells
+        .iter()
+        .zip(values)
+        .filter(|(c, _)| **c == value)
+        .map(|(_, v)| v.unwrap_or(absent))
+        .collect();
+    assert!(!picked.is_empty(), "no rows with {column} = {value}");
+    picked.iter().sum::<f64>() / picked.len() as f64
+}
+
+fn flatten_keys(prefix: &str, v: &serde_json::Value, out: &mut Vec<String>) {
+    let key = |k: &str| {
+        if prefix.is_empty() {
+            k.to_string()
+        } else {
+            format!("{prefix}.{k}")
+        }
+    };
+    match v {
+        serde_json::Value::Object(m) => m.iter().for_each(|(k, x)| flatten_keys(&key(k), x, out)),
+        serde_json::Value::Array(a) => a.iter().enumerate().for_each(|(i, x)| {
+            let id = x["id"].as_u64().map_or(i.to_string(), |id| id.to_string());
+            flatten_keys(&key(&id), x, out)
+        }),
+        _ => out.push(prefix.to_string()),
+    }
+}
+
+const SMALL_GRID: &str = r#"
+seeds = 2
+[axes]
+"link.loss" = [0.0, 0.5]
+"dsh.profile" = ["none", "single-sigmoid"]
+"#;
+
+#[test]
+fn small_sweep_is_deterministic_whatever_jobs_and_has_the_expected_table() {
+    let dir = tempfile::tempdir().unwrap();
+    let grid = dir.path().join("grid.toml");
+    std::fs::write(&grid, SMALL_GRID).unwrap();
+    let (one, two) = (dir.path().join("one"), dir.path().join("two"));
+    let run = |out: &Path, jobs: &str, plot: bool| {
+        let mut args = vec![
+            "sweep",
+            "--scenario",
+            "scenarios/quick.toml",
+            "--grid",
+            grid.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--jobs",
+            jobs,
+        ];
+        if !plot {
+            args.push("--no-plot");
+        }
+        v2x(&args)
+    };
+    let printed = run(&one, "1", false);
+    assert!(printed.starts_with("8 runs in "), "{printed}");
+    run(&two, "2", true);
+    let a = std::fs::read(one.join("results.csv")).unwrap();
+    let b = std::fs::read(two.join("results.csv")).unwrap();
+    assert!(a == b, "results.csv differs between --jobs 1 and --jobs 2");
+
+    let t = Table::from_csv(&a).unwrap();
+    assert_eq!(t.rows.len(), 8);
+    assert!(t.rows.iter().all(|r| r.len() == t.header.len()));
+    assert_eq!(
+        &t.header[..4],
+        ["run", "dsh.profile", "link.loss", "seed"],
+        "parameters first, in grid order"
+    );
+    // Grid order: axes by name (dsh.profile, then link.loss), seeds fastest.
+    let key: Vec<(String, String, String)> = t
+        .rows
+        .iter()
+        .map(|r| (r[1].clone(), r[2].clone(), r[3].clone()))
+        .collect();
+    let mut expected = Vec::new();
+    for p in ["none", "single-sigmoid"] {
+        for l in ["0", "0.5"] {
+            for s in ["1", "2"] {
+                expected.push((p.to_string(), l.to_string(), s.to_string()));
+            }
+        }
+    }
+    assert_eq!(key, expected);
+    assert_eq!(t.cells("profile").unwrap(), t.cells("dsh.profile").unwrap());
+
+    // Every field of the metrics.json that `v2x run` writes is a column.
+    let run_out = dir.path().join("run");
+    v2x(&[
+        "run",
+        "scenarios/quick.toml",
+        "--profile",
+        "single-sigmoid",
+        "--out",
+        run_out.to_str().unwrap(),
+    ]);
+    let json: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(run_out.join("single-sigmoid/metrics.json")).unwrap(),
+    )
+    .unwrap();
+    let mut keys = Vec::new();
+    flatten_keys("", &json, &mut keys);
+    assert!(keys.len() > 40, "{keys:?}");
+    for k in &keys {
+        assert!(t.index(k).is_some(), "metrics.json field {k} missing");
+    }
+    // ... and the run with the same inputs has the same values.
+    let row = &t.rows[4];
+    let flat = |k: &str| {
+        let mut v = &json;
+        for p in k.split('.') {
+            v = v.get(p).unwrap_or(&serde_json::Value::Null);
+        }
+        v.as_f64()
+    };
+    for k in ["max_jerk_mps3", "fuel_l", "activation_distance_m"] {
+        let cell: f64 = row[t.index(k).unwrap()].parse().unwrap();
+        assert_eq!(Some(cell), flat(k), "{k}");
+    }
+
+    // Link statistics.
+    for c in [
+        "pdr.1",
+        "pdr.2",
+        "pdr_in_range.1",
+        "pdr_in_range.2",
+        "messages.senders.1.age_ms_p50",
+        "messages.senders.2.age_ms_p99",
+        "first_in_range_s",
+        "reception_delay_s",
+        "activation_delay_s",
+        "activated",
+    ] {
+        assert!(t.index(c).is_some(), "column {c} missing");
+    }
+    let loss = t.cells("link.loss").unwrap();
+    for id in ["1", "2"] {
+        let in_range = t.numbers(&format!("pdr_in_range.{id}")).unwrap();
+        let all = t.numbers(&format!("pdr.{id}")).unwrap();
+        for ((l, p), q) in loss.iter().zip(&in_range).zip(&all) {
+            let (p, q) = (p.unwrap(), q.unwrap());
+            match *l {
+                "0" => assert_eq!(p, 1.0, "no loss within range"),
+                _ => assert!((0.35..0.65).contains(&p), "pdr_in_range {p} at loss 0.5"),
+            }
+            assert!(
+                q < p,
+                "the whole-run PDR counts the frames sent out of range"
+            );
+        }
+    }
+    // quick.toml: 600 m range from the BOQ at 700 m, 20 m/s from d = 0:
+    // first possible reception at about 5 s; activation 500 m out, about 5 s later.
+    for (f, d) in t
+        .numbers("first_in_range_s")
+        .unwrap()
+        .iter()
+        .zip(t.numbers("activation_delay_s").unwrap())
+        .skip(4)
+    {
+        assert!((4.9..5.2).contains(&f.unwrap()), "{f:?}");
+        assert!((4.5..6.0).contains(&d.unwrap()), "{d:?}");
+    }
+    let activated = t.cells("activated").unwrap();
+    assert_eq!(activated, ["0", "0", "0", "0", "1", "1", "1", "1"]);
+
+    // Figures and summary.
+    for f in [
+        "line-activation_distance_m-vs-link_loss.png",
+        "line-activation_distance_m-vs-link_loss.svg",
+        "line-speed_excess_at_boq_mps-vs-link_loss.png",
+        "summary.csv",
+        "sweep.json",
+        "grid.toml",
+    ] {
+        let p = two.join(f);
+        assert!(
+            std::fs::metadata(&p).is_ok_and(|m| m.len() > 20),
+            "{f} missing"
+        );
+    }
+    let summary = Table::from_csv(&std::fs::read(two.join("summary.csv")).unwrap()).unwrap();
+    assert_eq!(summary.rows.len(), 4, "one row per grid point");
+    assert_eq!(
+        summary.cells("activation_distance_m.n").unwrap(),
+        ["0", "0", "2", "2"]
+    );
+    // `v2x plot` redraws from the folder alone.
+    let printed = v2x(&["plot", two.to_str().unwrap(), "--metric", "fuel_l"]);
+    assert!(printed.starts_with("1 figure(s)"), "{printed}");
+    assert!(two.join("line-fuel_l-vs-link_loss.svg").exists());
+}
+
+#[test]
+fn grid_errors_are_reported_before_any_run() {
+    for bad in [
+        "seeds = 0\n[axes]\n\"link.loss\" = [0.1]",
+        "seeds = 1\n[axes]\n\"run.seed\" = [1, 2]",
+        "seeds = 1\n[axes]\n\"link.loss\" = []",
+        "seeds = 1\n[axes]\n\"link.loss\" = 0.1",
+        "seeds = 1\nseed = 3",
+        "seeds = 1\n[[cases.x]]\nset = { \"link.loss\" = 0.1 }",
+    ] {
+        assert!(Grid::from_toml_str(bad).is_err(), "accepted: {bad}");
+    }
+    // A bad value fails on the scenario, naming the point.
+    let grid = Grid::from_toml_str("seeds = 50\n[axes]\n\"link.loss\" = [0.1, 1.5]").unwrap();
+    let err = run_sweep(&quick(), &grid, 2, false).unwrap_err();
+    assert!(format!("{err:#}").contains("link.loss=1.5"), "{err:#}");
+}
+
+/// Bursty loss (Gilbert-Elliott, mean bad burst 200 frames, about 18 s of one
+/// sender's traffic) against Bernoulli loss at the same mean (0.8): with the
+/// radio range equal to the activation range (500 m), activation waits for the
+/// first frame that gets through, and a long burst makes it wait for tens of
+/// metres or more; independent losses let a frame through within a few frames.
+#[test]
+fn long_loss_bursts_lower_the_activation_distance() {
+    let grid = r#"
+seeds = 8
+[axes]
+"dsh.profile" = ["single-sigmoid"]
+"link.range_m" = [500.0]
+[[cases.loss]]
+label = "bernoulli"
+set = { "link.loss" = 0.8 }
+[[cases.loss]]
+label = "bursty"
+set = { "link.gilbert" = { p_good_bad = 0.02, p_bad_good = 0.005, loss_good = 0.0, loss_bad = 1.0 } }
+"#;
+    let t = sweep(grid, None);
+    assert_eq!(t.rows.len(), 16);
+    // A run that never activated met the queue with no DSH at all: count it
+    // as activating at 0 m.
+    let bernoulli = mean_where(&t, "loss", "bernoulli", "activation_distance_m", 0.0);
+    let bursty = mean_where(&t, "loss", "bursty", "activation_distance_m", 0.0);
+    assert!(bernoulli > 480.0, "bernoulli {bernoulli}");
+    assert!(
+        bursty < bernoulli - 50.0,
+        "bursty {bursty} against bernoulli {bernoulli}"
+    );
+    // Same mean loss within range (roughly: 8 short runs of a slow chain).
+    let p = |l: &str| mean_where(&t, "loss", l, "pdr_in_range.1", f64::NAN);
+    assert!((0.15..0.25).contains(&p("bernoulli")), "{}", p("bernoulli"));
+    assert!((0.03..0.45).contains(&p("bursty")), "{}", p("bursty"));
+}
+
+/// A queue growing at 5 m/s, reports 2 s old on delivery (validity raised to
+/// 5 s so they stay valid): without delay compensation Single-Sigmoid aims at
+/// a BOQ that has since moved towards the car and meets the real one too fast.
+#[test]
+fn delay_compensation_lowers_the_speed_excess_at_the_boq() {
+    let grid = r#"
+seeds = 2
+[axes]
+"dsh.profile" = ["single-sigmoid"]
+"link.latency_ms" = [2000.0]
+"queue.growth_mps" = [5.0]
+"rsu.0.validity_s" = [5.0]
+"uav.validity_s" = [5.0]
+"dsh.delay_compensation" = [false, true]
+"#;
+    let t = sweep(grid, None);
+    assert_eq!(t.rows.len(), 4);
+    let off = mean_where(
+        &t,
+        "dsh.delay_compensation",
+        "false",
+        "speed_excess_at_boq_mps",
+        f64::NAN,
+    );
+    let on = mean_where(
+        &t,
+        "dsh.delay_compensation",
+        "true",
+        "speed_excess_at_boq_mps",
+        f64::NAN,
+    );
+    assert!(off > 2.0, "without compensation {off}");
+    assert!(on < off - 1.5, "with {on}, without {off}");
+    // The messages really were 2 s old.
+    for age in t.numbers("messages.senders.1.age_ms_p50").unwrap() {
+        assert!((1990.0..2100.0).contains(&age.unwrap()), "{age:?}");
+    }
+}
+
+#[test]
+fn confidence_interval_uses_student_t() {
+    let (m, ci, n) = v2x::plot::mean_ci95(&[1.0, 2.0, 3.0]).unwrap();
+    assert_eq!((m, n), (2.0, 3));
+    assert!((ci.unwrap() - 4.303 / 3f64.sqrt()).abs() < 1e-9);
+    assert_eq!(v2x::plot::mean_ci95(&[5.0]), Some((5.0, None, 1)));
+    assert_eq!(v2x::plot::t_crit_95(19), 2.093);
+    assert_eq!(v2x::plot::t_crit_95(10_000), 1.960);
+}
