@@ -19,6 +19,8 @@ SECONDS_PER_TARGET=${FUZZ_SECONDS:-60}
 BUDGET=${FUZZ_BUDGET:-480}
 export RUSTC_BOOTSTRAP=1
 started=$(date +%s)
+logs=$(mktemp -d)
+trap 'rm -rf "$logs"' EXIT
 
 warn() { echo "fuzz/run.sh: $*; fuzzing skipped" >&2; exit 0; }
 
@@ -28,8 +30,8 @@ if ! cargo fuzz --version >/dev/null 2>&1; then
 fi
 cargo fuzz --version
 
-if ! cargo fuzz build >/tmp/v2x-fuzz-build.log 2>&1; then
-  tail -n 20 /tmp/v2x-fuzz-build.log >&2
+if ! cargo fuzz build >"$logs/build.log" 2>&1; then
+  tail -n 20 "$logs/build.log" >&2
   warn "this toolchain cannot build the fuzz targets"
 fi
 python3 make_corpus.py || warn "cannot write the seed corpus"
@@ -50,17 +52,17 @@ for t in "${TARGETS[@]}"; do
   # that takes 10 s is a hang.
   cargo fuzz run "$t" "corpus/$t" -- \
     -max_total_time="$per" -timeout=10 -rss_limit_mb=2048 -malloc_limit_mb=64 \
-    -print_final_stats=1 >"/tmp/v2x-fuzz-$t.log" 2>&1
+    -print_final_stats=1 >"$logs/$t.log" 2>&1
   rc=$?
   after=$(ls "artifacts/$t" | wc -l)
-  runs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "/tmp/v2x-fuzz-$t.log" | grep -o '[0-9]*$')
-  rate=$(grep -o 'stat::average_exec_per_sec: *[0-9]*' "/tmp/v2x-fuzz-$t.log" | grep -o '[0-9]*$')
+  runs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$logs/$t.log" | grep -o '[0-9]*$')
+  rate=$(grep -o 'stat::average_exec_per_sec: *[0-9]*' "$logs/$t.log" | grep -o '[0-9]*$')
   if [ "$after" -gt "$before" ]; then
     echo "fuzz/run.sh: $t FOUND A CRASH (artifacts/$t):" >&2
-    grep -E 'panicked|ERROR|SUMMARY' "/tmp/v2x-fuzz-$t.log" | head -n 5 >&2
+    grep -E 'panicked|ERROR|SUMMARY' "$logs/$t.log" | head -n 5 >&2
     failed=1
   elif [ "$rc" -ne 0 ]; then
-    tail -n 5 "/tmp/v2x-fuzz-$t.log" >&2
+    tail -n 5 "$logs/$t.log" >&2
     echo "fuzz/run.sh: $t did not run (exit $rc, no crash input); not counted as a failure" >&2
   else
     echo "fuzz/run.sh: $t ok: ${runs:-?} execs in ${per} s (${rate:-?}/s)"
