@@ -11,12 +11,13 @@
 //!   ahead are dropped as `implausible_future`, 5 s behind as `stale`, by
 //!   sender, and the agent keeps working on the other sender.
 
-#[path = "../v2x-link/tests/common/netns.rs"]
-mod netns;
+mod support;
+
+use support::{in_netns, root, sibling_bin, wait};
 
 use std::collections::HashMap;
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::path::Path;
+use std::process::{Command, Stdio};
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 use dsh::{Phase, Sample};
@@ -25,10 +26,6 @@ use rsu_emulator::{ClockStep, SenderNode};
 use serde_json::Value;
 use v2x_link::{GeoPos, Instant, Medium, Node, NodeId};
 use v2x_scenario::Scenario;
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
 
 fn quick(sets: &[&str]) -> Scenario {
     let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
@@ -94,43 +91,6 @@ fn assert_fallback_and_resume(
 }
 
 // --- processes ------------------------------------------------------------
-
-fn sibling_bin(name: &str) -> PathBuf {
-    let path = PathBuf::from(env!("CARGO_BIN_EXE_v2x")).with_file_name(name);
-    assert!(
-        path.exists(),
-        "{} is missing: run `cargo test --workspace`, which builds the emulator binaries",
-        path.display()
-    );
-    path
-}
-
-fn in_netns(name: &str, body: impl FnOnce()) {
-    if netns::inside() {
-        netns::assert_private();
-        body();
-    } else {
-        assert!(
-            netns::reexec(&["--exact", name, "--nocapture", "--test-threads=1"]),
-            "the namespaced run of {name} failed (see its output above)"
-        );
-    }
-}
-
-fn wait(mut child: Child, what: &str, limit: Duration) -> std::process::ExitStatus {
-    let deadline = std::time::Instant::now() + limit;
-    loop {
-        if let Some(status) = child.try_wait().unwrap() {
-            return status;
-        }
-        if std::time::Instant::now() > deadline {
-            let _ = child.kill();
-            let _ = child.wait();
-            panic!("{what} did not finish within {limit:?}");
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-}
 
 fn read_trajectory(path: &Path) -> Vec<(f64, String)> {
     let text = std::fs::read_to_string(path).unwrap();

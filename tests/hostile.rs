@@ -12,12 +12,12 @@
 //! BSMs. The in-process tests at the end are the property tests of the
 //! `link_frame` and `obu_datagram` fuzz targets on the stable toolchain.
 
-#[path = "../v2x-link/tests/common/netns.rs"]
-mod netns;
+mod support;
+
+use support::{in_netns, root, sibling_bin, wait};
 
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
-use std::sync::Mutex;
+use std::process::{Command, Stdio};
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 use rand::{Rng, SeedableRng};
@@ -25,28 +25,10 @@ use rand_chacha::ChaCha8Rng;
 use serde_json::Value;
 
 /// One namespaced flood at a time: they compete for the same two cores.
-static SERIAL: Mutex<()> = Mutex::new(());
-
 const SCALE: f64 = 10.0;
 /// Wall seconds of flooding: from before activation (scenario ~10 s) to past
 /// the BOQ (scenario ~55 s).
 const FLOOD_S: f64 = 7.0;
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn sibling_bin(name: &str) -> PathBuf {
-    let v2x = PathBuf::from(env!("CARGO_BIN_EXE_v2x"));
-    let path = v2x.with_file_name(name);
-    assert!(
-        path.exists(),
-        "{} is missing: run `cargo test --workspace`, which builds the emulator binaries \
-         and v2x-link's examples",
-        path.display()
-    );
-    path
-}
 
 fn flood_bin() -> PathBuf {
     let v2x = PathBuf::from(env!("CARGO_BIN_EXE_v2x"));
@@ -59,34 +41,6 @@ fn flood_bin() -> PathBuf {
         path.display()
     );
     path
-}
-
-fn in_netns(name: &str, body: impl FnOnce()) {
-    if netns::inside() {
-        netns::assert_private();
-        body();
-    } else {
-        let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-        assert!(
-            netns::reexec(&["--exact", name, "--nocapture", "--test-threads=1"]),
-            "the namespaced run of {name} failed (see its output above)"
-        );
-    }
-}
-
-fn wait(mut child: Child, what: &str, limit: Duration) -> std::process::ExitStatus {
-    let deadline = std::time::Instant::now() + limit;
-    loop {
-        if let Some(status) = child.try_wait().unwrap() {
-            return status;
-        }
-        if std::time::Instant::now() > deadline {
-            let _ = child.kill();
-            let _ = child.wait();
-            panic!("{what} did not finish within {limit:?}");
-        }
-        std::thread::sleep(Duration::from_millis(50));
-    }
 }
 
 /// The namespace's UDP counters (`/proc/net/snmp`): what the kernel itself

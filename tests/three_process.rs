@@ -6,57 +6,15 @@
 //! The emulator binaries are built by `cargo test --workspace` (their
 //! packages have integration tests) next to the `v2x` binary.
 
-#[path = "../v2x-link/tests/common/netns.rs"]
-mod netns;
+mod support;
+
+use support::{in_netns, root, sibling_bin, wait};
 
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 use serde_json::Value;
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn sibling_bin(name: &str) -> PathBuf {
-    let v2x = PathBuf::from(env!("CARGO_BIN_EXE_v2x"));
-    let path = v2x.with_file_name(name);
-    assert!(
-        path.exists(),
-        "{} is missing: run `cargo test --workspace`, which builds the emulator binaries",
-        path.display()
-    );
-    path
-}
-
-fn in_netns(name: &str, body: impl FnOnce()) {
-    if netns::inside() {
-        netns::assert_private();
-        body();
-    } else {
-        assert!(
-            netns::reexec(&["--exact", name, "--nocapture", "--test-threads=1"]),
-            "the namespaced run of {name} failed (see its output above)"
-        );
-    }
-}
-
-/// Waits for `child` at most `limit`; kills it (we started it) on timeout.
-fn wait(mut child: Child, what: &str, limit: Duration) -> std::process::ExitStatus {
-    let deadline = std::time::Instant::now() + limit;
-    loop {
-        if let Some(status) = child.try_wait().unwrap() {
-            return status;
-        }
-        if std::time::Instant::now() > deadline {
-            let _ = child.kill();
-            let _ = child.wait();
-            panic!("{what} did not finish within {limit:?}");
-        }
-        std::thread::sleep(Duration::from_millis(50));
-    }
-}
 
 struct Run {
     metrics: Value,

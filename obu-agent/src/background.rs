@@ -6,10 +6,6 @@
 
 use std::time::Duration;
 
-use v2x_codec::domain::{
-    AccelerationSet, AuxBrakes, BrakeBoost, BrakeStatus, Bsm, PositionalAccuracy, SystemStatus,
-    TransmissionState, VehicleSize, WheelBrakes,
-};
 use v2x_codec::Message;
 use v2x_link::wsm::{self, DropCounts};
 use v2x_link::{GeoPos, Instant, Node, NodeId, TxMeta};
@@ -114,49 +110,17 @@ impl BackgroundVehicle {
     }
 
     fn bsm(&mut self, now: Instant) -> Message {
-        let d = self.along_m(now);
-        let here = self.geo(d);
-        let (e, n, _) = self.geo(d + 1.0).enu_from(&here);
-        let heading = e.atan2(n).to_degrees().rem_euclid(360.0);
         self.msg_cnt = (self.msg_cnt + 1) % 128;
-        let unix_ms = (now.micros() / 1000) as i64;
-        Message::BasicSafetyMessage(Bsm {
-            msg_cnt: self.msg_cnt,
-            id: self.id.0.into(),
-            sec_mark_s: Some((unix_ms % 60_000) as f64 / 1000.0),
-            lat_deg: Some((here.lat_deg * 1e7).round() / 1e7),
-            lon_deg: Some((here.lon_deg * 1e7).round() / 1e7),
-            elevation_m: None,
-            accuracy: PositionalAccuracy {
-                semi_major_m: Some(1.5),
-                semi_minor_m: Some(1.5),
-                orientation_deg: None,
-            },
-            transmission: TransmissionState::ForwardGears,
-            speed_mps: Some(self.speed_mps.clamp(0.0, 163.8)),
-            heading_deg: Some(if heading >= 359.9875 { 0.0 } else { heading }),
-            steering_wheel_angle_deg: Some(0.0),
-            accel: AccelerationSet {
-                long_mps2: Some(0.0),
-                lat_mps2: Some(0.0),
-                vert_g: None,
-                yaw_rate_dps: 0.0,
-            },
-            brakes: BrakeStatus {
-                wheel_brakes: WheelBrakes::default(),
-                traction: SystemStatus::On,
-                abs: SystemStatus::On,
-                scs: SystemStatus::On,
-                brake_boost: BrakeBoost::Unavailable,
-                aux_brakes: AuxBrakes::Unavailable,
-            },
-            size: VehicleSize {
-                width_m: 1.85,
-                length_m: 4.8,
-            },
-            part_ii: Vec::new(),
-            regional: Vec::new(),
-        })
+        let d = self.along_m(now);
+        crate::car_bsm(
+            &self.road,
+            self.id,
+            self.msg_cnt,
+            now,
+            d,
+            self.speed_mps,
+            0.0,
+        )
     }
 
     fn send_bsm(&mut self, now: Instant) {

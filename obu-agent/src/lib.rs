@@ -168,6 +168,71 @@ pub fn metrics_json(
     Ok(value)
 }
 
+/// The BSM of one of the project's cars at along-road `d_m` on `road`:
+/// position and heading from the road, `speed_mps`, longitudinal
+/// acceleration `accel_mps2` (wheel brakes shown applied below -0.5 m/s^2),
+/// a 1.85 m x 4.8 m passenger car, secMark from `now` (Unix time). Shared by
+/// the ego agent and the background traffic.
+pub fn car_bsm(
+    road: &v2x_scenario::Road,
+    id: NodeId,
+    msg_cnt: u8,
+    now: Instant,
+    d_m: f64,
+    speed_mps: f64,
+    accel_mps2: f64,
+) -> Message {
+    let here = road.position_at(d_m);
+    let ahead = road.position_at(d_m + 1.0);
+    let (e, n, _) = GeoPos::new(ahead.lat, ahead.lon).enu_from(&GeoPos::new(here.lat, here.lon));
+    let heading = e.atan2(n).to_degrees().rem_euclid(360.0);
+    let unix_ms = (now.micros() / 1000) as i64;
+    let braking = accel_mps2 < -0.5;
+    Message::BasicSafetyMessage(Bsm {
+        msg_cnt,
+        id: id.0.into(),
+        sec_mark_s: Some((unix_ms % 60_000) as f64 / 1000.0),
+        lat_deg: Some((here.lat * 1e7).round() / 1e7),
+        lon_deg: Some((here.lon * 1e7).round() / 1e7),
+        elevation_m: None,
+        accuracy: PositionalAccuracy {
+            semi_major_m: Some(1.5),
+            semi_minor_m: Some(1.5),
+            orientation_deg: None,
+        },
+        transmission: TransmissionState::ForwardGears,
+        speed_mps: Some(speed_mps.clamp(0.0, 163.8)),
+        heading_deg: Some(if heading >= 359.9875 { 0.0 } else { heading }),
+        steering_wheel_angle_deg: Some(0.0),
+        accel: AccelerationSet {
+            long_mps2: Some(accel_mps2.clamp(-20.0, 20.0)),
+            lat_mps2: Some(0.0),
+            vert_g: None,
+            yaw_rate_dps: 0.0,
+        },
+        brakes: BrakeStatus {
+            wheel_brakes: WheelBrakes {
+                left_front: braking,
+                left_rear: braking,
+                right_front: braking,
+                right_rear: braking,
+                unavailable: false,
+            },
+            traction: SystemStatus::On,
+            abs: SystemStatus::On,
+            scs: SystemStatus::On,
+            brake_boost: BrakeBoost::Unavailable,
+            aux_brakes: AuxBrakes::Unavailable,
+        },
+        size: VehicleSize {
+            width_m: 1.85,
+            length_m: 4.8,
+        },
+        part_ii: Vec::new(),
+        regional: Vec::new(),
+    })
+}
+
 /// The ego OBU agent.
 #[derive(Debug)]
 pub struct ObuNode {
@@ -367,61 +432,16 @@ impl ObuNode {
 
     fn bsm(&mut self, now: Instant) -> Message {
         let st = self.ego.state();
-        let road = &self.scenario.road;
-        let here = road.position_at(st.d_m);
-        let ahead = road.position_at(st.d_m + 1.0);
-        let (e, n, _) =
-            GeoPos::new(ahead.lat, ahead.lon).enu_from(&GeoPos::new(here.lat, here.lon));
-        let heading = e.atan2(n).to_degrees().rem_euclid(360.0);
         self.msg_cnt = (self.msg_cnt + 1) % 128;
-        let unix_ms = (now.micros() / 1000) as i64;
-        Message::BasicSafetyMessage(Bsm {
-            msg_cnt: self.msg_cnt,
-            id: self.id.0.into(),
-            sec_mark_s: Some((unix_ms % 60_000) as f64 / 1000.0),
-            lat_deg: Some((here.lat * 1e7).round() / 1e7),
-            lon_deg: Some((here.lon * 1e7).round() / 1e7),
-            elevation_m: None,
-            accuracy: PositionalAccuracy {
-                semi_major_m: Some(1.5),
-                semi_minor_m: Some(1.5),
-                orientation_deg: None,
-            },
-            transmission: TransmissionState::ForwardGears,
-            speed_mps: Some(st.v_mps.clamp(0.0, 163.8)),
-            heading_deg: Some(if heading >= 359.9875 { 0.0 } else { heading }),
-            steering_wheel_angle_deg: Some(0.0),
-            accel: AccelerationSet {
-                long_mps2: Some(st.a_mps2.clamp(-20.0, 20.0)),
-                lat_mps2: Some(0.0),
-                vert_g: None,
-                yaw_rate_dps: 0.0,
-            },
-            brakes: BrakeStatus {
-                wheel_brakes: if st.a_mps2 < -0.5 {
-                    WheelBrakes {
-                        left_front: true,
-                        left_rear: true,
-                        right_front: true,
-                        right_rear: true,
-                        unavailable: false,
-                    }
-                } else {
-                    WheelBrakes::default()
-                },
-                traction: SystemStatus::On,
-                abs: SystemStatus::On,
-                scs: SystemStatus::On,
-                brake_boost: BrakeBoost::Unavailable,
-                aux_brakes: AuxBrakes::Unavailable,
-            },
-            size: VehicleSize {
-                width_m: 1.85,
-                length_m: 4.8,
-            },
-            part_ii: Vec::new(),
-            regional: Vec::new(),
-        })
+        car_bsm(
+            &self.scenario.road,
+            self.id,
+            self.msg_cnt,
+            now,
+            st.d_m,
+            st.v_mps,
+            st.a_mps2,
+        )
     }
 
     fn send_bsm(&mut self, now: Instant) {

@@ -5,14 +5,11 @@
 //! `trajectory.csv` and `metrics.json` (with its `messages` section), flushes
 //! its capture and prints a summary of what it received and dropped.
 
-use std::io::BufWriter;
 use std::path::PathBuf;
 
 use anyhow::Context;
 use clap::Parser;
 use obu_agent::ObuNode;
-use v2x_link::driver::{drive, DriveConfig};
-use v2x_link::pcap::WsmPcapWriter;
 use v2x_link::{Node, NodeId};
 use v2x_scenario::cli::CommonArgs;
 
@@ -56,29 +53,10 @@ fn main() -> anyhow::Result<()> {
         clock.start,
         v2x_codec::PSID_BSM,
     );
-    let pcap = match &args.common.pcap {
-        Some(path) => Some(WsmPcapWriter::new(BufWriter::new(
-            std::fs::File::create(path)
-                .with_context(|| format!("cannot create {}", path.display()))?,
-        ))?),
-        None => None,
-    };
     tracing::info!(node = node.id().0, profile = profile.name(), "starting");
-    let runtime = tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()?;
-    let report = runtime.block_on(drive(
-        &mut node,
-        DriveConfig {
-            transport: args.common.transport(),
-            link: scenario.link.clone(),
-            seed: scenario.run.seed,
-            clock,
-            pcap,
-        },
-        ObuNode::is_done,
-        v2x_scenario::cli::shutdown_signal(),
-    ))?;
+    let report = args
+        .common
+        .run_node(&mut node, &scenario, clock, ObuNode::is_done)?;
     let (metrics, _, messages) = node.finish();
     std::fs::write(
         out.join("trajectory.csv"),
@@ -114,14 +92,6 @@ fn main() -> anyhow::Result<()> {
     Ok(())
 }
 
-/// The process's peak resident set (`VmHWM` of /proc/self/status), KiB;
-/// `None` where there is no procfs.
-fn peak_rss_kib() -> Option<u64> {
-    let status = std::fs::read_to_string("/proc/self/status").ok()?;
-    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
-    line.split_whitespace().nth(1)?.parse().ok()
-}
-
 /// `metrics.json`'s `runtime`: how late the control tick ran (wall ms:
 /// at `--time-scale` X one 10 ms tick of scenario time is 10/X ms of wall
 /// time) and the peak RSS.
@@ -133,7 +103,7 @@ fn runtime_section(report: &v2x_link::driver::DriveReport, time_scale: f64) -> s
         "tick_lateness_ms_p50": ms(50.0),
         "tick_lateness_ms_p99": ms(99.0),
         "tick_lateness_ms_max": report.ticks.max_us as f64 / 1000.0,
-        "peak_rss_kib": peak_rss_kib(),
+        "peak_rss_kib": v2x_scenario::cli::peak_rss_kib(),
     })
 }
 

@@ -5,14 +5,11 @@
 //! scenario or on SIGINT/SIGTERM, flushing its capture and printing what it
 //! sent, received and dropped.
 
-use std::io::BufWriter;
 use std::path::PathBuf;
 
 use anyhow::Context;
 use clap::Parser;
 use rsu_emulator::{Role, SenderNode};
-use v2x_link::driver::{drive, DriveConfig};
-use v2x_link::pcap::WsmPcapWriter;
 use v2x_link::Node;
 use v2x_scenario::cli::CommonArgs;
 
@@ -67,30 +64,11 @@ fn main() -> anyhow::Result<()> {
             offset_ms,
         });
     }
-    let pcap = match &args.common.pcap {
-        Some(path) => Some(WsmPcapWriter::new(BufWriter::new(
-            std::fs::File::create(path)
-                .with_context(|| format!("cannot create {}", path.display()))?,
-        ))?),
-        None => None,
-    };
     let end = clock.start + std::time::Duration::from_secs_f64(scenario.run.duration_s);
     tracing::info!(node = node.id().0, role = ?args.role, group = %args.common.group, port = args.common.port, "starting");
-    let runtime = tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()?;
-    let report = runtime.block_on(drive(
-        &mut node,
-        DriveConfig {
-            transport: args.common.transport(),
-            link: scenario.link.clone(),
-            seed: scenario.run.seed,
-            clock,
-            pcap,
-        },
-        |_| clock.now() >= end,
-        v2x_scenario::cli::shutdown_signal(),
-    ))?;
+    let report = args
+        .common
+        .run_node(&mut node, &scenario, clock, |_| clock.now() >= end)?;
     let stats = node.stats();
     let heard: u64 = stats.bsms_heard.values().sum();
     println!(
@@ -120,7 +98,7 @@ fn main() -> anyhow::Result<()> {
             "pcap_frames": report.pcap_frames,
             "tick_lateness_ms_p99": report.ticks.percentile_us(99.0).map(|us| us as f64 / 1000.0),
             "tick_lateness_ms_max": report.ticks.max_us as f64 / 1000.0,
-            "peak_rss_kib": peak_rss_kib(),
+            "peak_rss_kib": v2x_scenario::cli::peak_rss_kib(),
         });
         std::fs::write(
             dir.join("sender.json"),
@@ -128,11 +106,4 @@ fn main() -> anyhow::Result<()> {
         )?;
     }
     Ok(())
-}
-
-/// The process's peak resident set (`VmHWM` of /proc/self/status), KiB.
-fn peak_rss_kib() -> Option<u64> {
-    let status = std::fs::read_to_string("/proc/self/status").ok()?;
-    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
-    line.split_whitespace().nth(1)?.parse().ok()
 }

@@ -116,3 +116,57 @@ pub async fn shutdown_signal() {
         let _ = tokio::signal::ctrl_c().await;
     }
 }
+
+/// The process's peak resident set (`VmHWM` of /proc/self/status), KiB;
+/// `None` where there is no procfs.
+pub fn peak_rss_kib() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    line.split_whitespace().nth(1)?.parse().ok()
+}
+
+/// A capture file for `--pcap`, if one was asked for.
+pub type PcapFile = v2x_link::pcap::WsmPcapWriter<std::io::BufWriter<std::fs::File>>;
+
+impl CommonArgs {
+    /// Opens the `--pcap` capture, if given.
+    pub fn pcap_writer(&self) -> anyhow::Result<Option<PcapFile>> {
+        use anyhow::Context;
+        let Some(path) = &self.pcap else {
+            return Ok(None);
+        };
+        let file = std::fs::File::create(path)
+            .with_context(|| format!("cannot create {}", path.display()))?;
+        Ok(Some(v2x_link::pcap::WsmPcapWriter::new(
+            std::io::BufWriter::new(file),
+        )?))
+    }
+
+    /// Runs `node` on UDP multicast with these flags until `done(node)` or
+    /// SIGINT/SIGTERM, on a single-threaded tokio runtime: the whole of an
+    /// emulator process but its outputs.
+    pub fn run_node<N: v2x_link::Node>(
+        &self,
+        node: &mut N,
+        scenario: &Scenario,
+        clock: Clock,
+        done: impl Fn(&N) -> bool,
+    ) -> anyhow::Result<v2x_link::driver::DriveReport> {
+        let config = v2x_link::driver::DriveConfig {
+            transport: self.transport(),
+            link: scenario.link.clone(),
+            seed: scenario.run.seed,
+            clock,
+            pcap: self.pcap_writer()?,
+        };
+        let runtime = tokio::runtime::Builder::new_current_thread()
+            .enable_all()
+            .build()?;
+        Ok(runtime.block_on(v2x_link::driver::drive(
+            node,
+            config,
+            done,
+            shutdown_signal(),
+        ))?)
+    }
+}
