@@ -1,0 +1,89 @@
+//! Temporal consistency: one corrupted or forged QueueWarning must not move
+//! the car's plan; a change its sender repeats is taken.
+
+use std::path::Path;
+
+use dsh::Profile;
+use obu_agent::ObuNode;
+use v2x_codec::domain::{time, Position, Queue, QueueWarning, ReportHeader, SenderKind};
+use v2x_codec::Message;
+use v2x_link::{wsm, GeoPos, Instant, Node, NodeId, TxMeta};
+use v2x_scenario::Scenario;
+
+fn scenario() -> Scenario {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/quick.toml");
+    Scenario::load(&path, &[]).unwrap()
+}
+
+/// A link frame from node `sender` saying the BOQ is at `back_m`.
+fn warning(sc: &Scenario, sender: u32, msg_cnt: u8, now: Instant, back_m: f64) -> Vec<u8> {
+    let pos = |d: f64| {
+        let p = sc.road.position_at(d);
+        Position::new(p.lat, p.lon)
+    };
+    let message = Message::QueueWarning(QueueWarning {
+        header: ReportHeader {
+            msg_cnt,
+            id: sender.into(),
+            time_of_year_s: time::time_of_year_s((now.micros() / 1000) as i64),
+            sender_kind: SenderKind::Rsu,
+            sender_position: pos(700.0),
+            validity_s: 2,
+        },
+        queues: vec![Queue {
+            queue_id: 1,
+            back: pos(back_m),
+            front: pos(800.0),
+            speed_mps: 5.0,
+            growth_mps: Some(0.0),
+            confidence_pct: None,
+        }],
+    });
+    let p = sc.road.position_at(700.0);
+    let meta = TxMeta {
+        sender: NodeId(sender),
+        seq: u32::from(msg_cnt),
+        tx_time: now,
+        position: GeoPos::new(p.lat, p.lon),
+        tx_power_dbm: 20.0,
+        channel: 172,
+    };
+    let mut out = Vec::new();
+    wsm::build_frame(&meta, 0x20, &message, &mut out).unwrap();
+    out
+}
+
+#[test]
+fn a_lone_jump_is_held_and_a_repeated_one_taken() {
+    let sc = scenario();
+    let epoch = Instant::from_millis(sc.run.start_unix_ms);
+    let mut obu = ObuNode::new(&sc, Profile::SingleSigmoid, NodeId(100), epoch, 0x20);
+    let at = |ms: u64| epoch + std::time::Duration::from_millis(ms);
+    obu.handle_datagram(at(100), &warning(&sc, 1, 1, at(97), 700.0), None);
+    obu.handle_datagram(at(200), &warning(&sc, 1, 2, at(197), 700.0), None);
+    // One frame 300 m off: held.
+    obu.handle_datagram(at(300), &warning(&sc, 1, 3, at(297), 400.0), None);
+    // A new sender contradicting what is known: held too.
+    obu.handle_datagram(at(310), &warning(&sc, 7, 1, at(307), 450.0), None);
+    // The genuine sender goes on as before: taken.
+    obu.handle_datagram(at(400), &warning(&sc, 1, 4, at(397), 701.0), None);
+    let s = obu.message_stats();
+    assert_eq!(s.accepted, 3, "{}", s.summary());
+    assert_eq!(
+        s.dropped.0.get("implausible_unconfirmed"),
+        Some(&2),
+        "{}",
+        s.summary()
+    );
+    // A move the sender repeats is real: the second report confirms it.
+    obu.handle_datagram(at(500), &warning(&sc, 1, 5, at(497), 650.0), None);
+    obu.handle_datagram(at(600), &warning(&sc, 1, 6, at(597), 651.0), None);
+    let s = obu.message_stats();
+    assert_eq!(s.accepted, 4, "{}", s.summary());
+    assert_eq!(
+        s.dropped.0.get("implausible_unconfirmed"),
+        Some(&3),
+        "{}",
+        s.summary()
+    );
+}
