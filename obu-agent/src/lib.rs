@@ -611,9 +611,16 @@ impl Node for ObuNode {
             // content does not decode.
             Err(_) => v2x_link::LinkFrame::new_checked(frame).map_or(0, |f| f.sender().0),
         };
-        if sender == self.id.0 && result.is_ok() {
-            return;
-        }
+        // The transport already filters our own frames coming back through
+        // multicast loop, and the medium never delivers a frame to its
+        // sender: a frame that names us as its sender is a spoof.
+        let result = result.and_then(|r| {
+            if sender == self.id.0 {
+                Err(DropReason::Implausible("own_id"))
+            } else {
+                Ok(r)
+            }
+        });
         let mut kind = None;
         let outcome = result.and_then(|r| {
             kind = match &r.message {

@@ -375,7 +375,12 @@ impl Node for SenderNode {
     fn handle_datagram(&mut self, _now: Instant, frame: &[u8], _rx_power_dbm: Option<f64>) {
         self.stats.received += 1;
         match wsm::parse_frame(frame) {
-            Ok(r) if r.meta.sender == self.id => {}
+            // Our own frames never reach us (the transport filters them, the
+            // medium does not deliver them): one that names us is a spoof.
+            Ok(r) if r.meta.sender == self.id => self
+                .stats
+                .dropped
+                .count(&v2x_link::wsm::DropReason::Implausible("own_id")),
             Ok(r) => match r.message {
                 Message::BasicSafetyMessage(b) => {
                     // Bounded: beyond MAX_TRACKED_VEHICLES ids, pooled under 0.
