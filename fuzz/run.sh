@@ -8,13 +8,22 @@
 # input found by the fuzzer fails it (exit 1), with the input left in
 # fuzz/artifacts/<target>/ (copy it to tests/data/fuzz/ once fixed).
 #
-# FUZZ_SECONDS: seconds per target (default 60). FUZZ_BUDGET: seconds for
+# FUZZ_SECONDS: time cap per target (default 60; the run counts below
+# normally end a target first). FUZZ_BUDGET: seconds for
 # the whole phase, builds included (default 480); targets get less time
 # when the build ate into it.
 set -uo pipefail
 cd "$(dirname "$0")"
 
 TARGETS=(uper_decode uper_roundtrip wsmp_dot2 link_frame obu_datagram)
+# Executions per target, about 50 s each on the 2-core development machine.
+# With a fixed -seed and a fixed number of runs, libFuzzer explores the same
+# inputs on every machine, so what was run here is what CI runs: a CI
+# result never depends on luck. FUZZ_RUNS_SCALE multiplies them (e.g. 10 for
+# a longer hunt by hand, with FUZZ_SEED set to explore elsewhere).
+declare -A RUNS=([uper_decode]=350000 [uper_roundtrip]=300000 [wsmp_dot2]=2400000 [link_frame]=1500000 [obu_datagram]=150000)
+SEED=${FUZZ_SEED:-1}
+SCALE=${FUZZ_RUNS_SCALE:-1}
 SECONDS_PER_TARGET=${FUZZ_SECONDS:-60}
 BUDGET=${FUZZ_BUDGET:-480}
 export RUSTC_BOOTSTRAP=1
@@ -51,6 +60,7 @@ for t in "${TARGETS[@]}"; do
   # allocation may follow an attacker's length field); -timeout: an input
   # that takes 10 s is a hang.
   cargo fuzz run "$t" "corpus/$t" -- \
+    -seed="$SEED" -runs=$(( ${RUNS[$t]} * SCALE )) \
     -max_total_time="$per" -timeout=10 -rss_limit_mb=2048 -malloc_limit_mb=64 \
     -print_final_stats=1 >"$logs/$t.log" 2>&1
   rc=$?
@@ -65,7 +75,7 @@ for t in "${TARGETS[@]}"; do
     tail -n 5 "$logs/$t.log" >&2
     echo "fuzz/run.sh: $t did not run (exit $rc, no crash input); not counted as a failure" >&2
   else
-    echo "fuzz/run.sh: $t ok: ${runs:-?} execs in ${per} s (${rate:-?}/s)"
+    echo "fuzz/run.sh: $t ok: ${runs:-?} execs, seed $SEED, cap ${per} s (${rate:-?}/s)"
   fi
 done
 echo "fuzz/run.sh: fuzz phase took $(( $(date +%s) - started )) s"
