@@ -27,10 +27,12 @@ pub enum Role {
 /// PSID of the BSM, and of the project's QueueWarning / SpeedHarmonization
 /// by default (`v2x_codec::PSID_BSM`, `PSID_QUEUE_DEFAULT`).
 pub const PSID_BSM: u64 = 0x20;
-/// PSID of SPaT / MAP (J2735, IEEE 1609.12).
-pub const PSID_SPAT: u64 = 0x8002;
-/// PSID of the TIM (J2735, IEEE 1609.12).
-pub const PSID_TIM: u64 = 0x8003;
+/// PSID of SPaT / MAP (IEEE 1609.12; `0x8002` in 1609.3's P-encoding,
+/// as V2X Hub writes it). Certificates carry the PSID's value, not its
+/// P-encoding.
+pub const PSID_SPAT: u64 = 0x82;
+/// PSID of the TIM (IEEE 1609.12; P-encoded `0x8003`), `v2x_codec::PSID_TIM`.
+pub const PSID_TIM: u64 = 0x83;
 
 impl Role {
     /// All roles.
