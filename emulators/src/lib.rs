@@ -280,7 +280,7 @@ pub struct SenderFile<'a> {
     /// `rsu` or `uav`.
     pub role: rsu_emulator::Role,
     /// What the node sent, heard and dropped.
-    pub stats: &'a rsu_emulator::SenderStats,
+    pub stats: rsu_emulator::SenderStats,
     /// The transport's counters as one line.
     pub link: String,
     /// Datagrams the transport read.

@@ -7,6 +7,7 @@
 use std::time::Duration;
 
 use v2x_codec::Message;
+use v2x_link::security::{NodeSecurity, Outbound};
 use v2x_link::wsm::{self, DropCounts};
 use v2x_link::{GeoPos, Instant, Node, NodeId, RxInfo, Transmit, TxMeta};
 use v2x_scenario::{Road, Scenario, Traffic};
@@ -55,6 +56,7 @@ pub struct BackgroundVehicle {
     seq: u32,
     outbox: Option<Transmit>,
     stats: BackgroundStats,
+    outbound: Outbound,
 }
 
 impl BackgroundVehicle {
@@ -81,14 +83,34 @@ impl BackgroundVehicle {
             seq: 0,
             outbox: None,
             stats: BackgroundStats::default(),
+            outbound: Outbound::unsecured(),
         }
     }
 
-    /// All cars of the scenario's `[traffic]` table (none without one).
+    /// Signs its BSMs as `security` says. Background cars verify nothing:
+    /// they run no application that would act on what they hear (1609.2's
+    /// verify-on-demand), they only count it.
+    pub fn with_security(mut self, security: &NodeSecurity) -> Self {
+        self.outbound = Outbound::new(security);
+        self
+    }
+
+    /// All cars of the scenario's `[traffic]` table (none without one),
+    /// unsecured.
     pub fn platoon(scenario: &Scenario, epoch: Instant) -> Vec<BackgroundVehicle> {
+        Self::platoon_with(scenario, epoch, |_| NodeSecurity::unsecured())
+    }
+
+    /// All cars of the scenario's `[traffic]` table, car `k` secured as
+    /// `security(k)` says.
+    pub fn platoon_with(
+        scenario: &Scenario,
+        epoch: Instant,
+        mut security: impl FnMut(u32) -> NodeSecurity,
+    ) -> Vec<BackgroundVehicle> {
         scenario.traffic.map_or_else(Vec::new, |t| {
             (0..t.vehicles)
-                .map(|k| BackgroundVehicle::new(scenario, &t, k, epoch))
+                .map(|k| BackgroundVehicle::new(scenario, &t, k, epoch).with_security(&security(k)))
                 .collect()
         })
     }
@@ -132,7 +154,7 @@ impl BackgroundVehicle {
             tx_power_dbm: self.tx_power_dbm,
             channel: self.channel,
         };
-        match wsm::build_wsm(&meta, self.psid, &message) {
+        match wsm::build_wsm_secured(&meta, self.psid, &message, &mut self.outbound) {
             Ok(wsm) => {
                 self.outbox = Some(Transmit { meta, wsm });
                 self.stats.bsm_sent += 1;

@@ -6,6 +6,7 @@ use std::time::Duration;
 
 use dsh::{EgoLoop, Profile, QueueTruth, Sample, SimConfig};
 use v2x_codec::Message;
+use v2x_link::security::{Inbound, NodeSecurity, Outbound};
 use v2x_link::wsm::{self, DropReason, Implausible};
 use v2x_link::{GeoPos, Instant, Node, NodeId, RxInfo, Transmit, TxMeta};
 use v2x_scenario::{Road, Scenario};
@@ -44,6 +45,9 @@ pub struct ObuParams {
     /// future: [`crate::validate::MAX_FUTURE_S`] wall seconds times the time
     /// scale.
     pub max_future_s: f64,
+    /// 1609.2: its credential (signs its BSMs) and trust (verifies every
+    /// frame before decoding it); unsecured unless set.
+    pub security: NodeSecurity,
 }
 
 impl ObuParams {
@@ -64,6 +68,7 @@ impl ObuParams {
             channel: scenario.link.channel,
             sim: scenario.sim_config(profile),
             max_future_s: crate::validate::MAX_FUTURE_S,
+            security: NodeSecurity::unsecured(),
         }
     }
 
@@ -71,6 +76,7 @@ impl ObuParams {
     /// tolerances are wall time.
     pub fn at_time_scale(mut self, time_scale: f64) -> Self {
         self.max_future_s = crate::validate::MAX_FUTURE_S * time_scale;
+        self.security.trust = self.security.trust.map(|t| t.at_time_scale(time_scale));
         self
     }
 }
@@ -117,6 +123,8 @@ pub struct ObuNode {
     recent: Recent,
     consistency: Consistency,
     stats: MessageStats,
+    outbound: Outbound,
+    inbound: Inbound,
 }
 
 impl ObuNode {
@@ -127,7 +135,6 @@ impl ObuNode {
             truth: params.sim.queue,
             dt: Duration::from_secs_f64(params.sim.dt_s),
             ego: EgoLoop::new(&params.sim),
-            p: params,
             step: 0,
             next_control: epoch,
             next_bsm: epoch,
@@ -140,6 +147,9 @@ impl ObuNode {
             recent: Recent::default(),
             consistency: Consistency::default(),
             stats: MessageStats::default(),
+            outbound: Outbound::new(&params.security),
+            inbound: Inbound::new(&params.security),
+            p: params,
         }
     }
 
@@ -154,9 +164,15 @@ impl ObuNode {
         &self.samples
     }
 
-    /// The message counters so far.
+    /// The message counters so far (without the verifier's: those are
+    /// in [`ObuNode::finish`]'s, and [`ObuNode::verify_counts`]).
     pub fn message_stats(&self) -> &MessageStats {
         &self.stats
+    }
+
+    /// The 1609.2 verifier's counters, when it verifies.
+    pub fn verify_counts(&self) -> Option<v2x_link::security::VerifyCounts> {
+        self.inbound.counts()
     }
 
     /// The DSH metrics and activation of the run so far, and the message
@@ -164,6 +180,7 @@ impl ObuNode {
     pub fn finish(&self) -> (dsh::Metrics, Option<dsh::Activation>, MessageStats) {
         let (metrics, activation) = self.ego.finish(self.travel_time_s);
         let mut stats = self.stats.clone();
+        stats.verify = self.inbound.counts();
         stats.finish();
         (metrics, activation, stats)
     }
@@ -249,7 +266,7 @@ impl ObuNode {
             tx_power_dbm: self.p.tx_power_dbm,
             channel: self.p.channel,
         };
-        match wsm::build_wsm(&meta, self.p.psid, &message) {
+        match wsm::build_wsm_secured(&meta, self.p.psid, &message, &mut self.outbound) {
             Ok(wsm) => {
                 self.outbox.push_back(Transmit { meta, wsm });
                 self.stats.bsm_sent += 1;
@@ -291,7 +308,7 @@ impl Node for ObuNode {
         let result = if rx.sender == self.p.id {
             Err(DropReason::Implausible(Implausible::OwnId))
         } else {
-            wsm::parse_wsm(wsm)
+            wsm::parse_wsm_secured(wsm, &mut self.inbound, now)
         };
         let mut kind = None;
         let outcome = result.and_then(|r| {

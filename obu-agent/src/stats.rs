@@ -4,6 +4,7 @@
 use std::collections::BTreeMap;
 
 use v2x_link::counts::percentile;
+use v2x_link::security::VerifyCounts;
 use v2x_link::wsm::DropCounts;
 
 /// Senders tracked individually; beyond, they are pooled under id 0.
@@ -49,6 +50,9 @@ pub struct MessageStats {
     pub first_accepted_s: Option<f64>,
     /// Per sender node id (0 pools unknown and untracked senders).
     pub senders: BTreeMap<u32, SenderMessages>,
+    /// Its 1609.2 verifier (absent when it does not verify).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub verify: Option<VerifyCounts>,
 }
 
 impl MessageStats {

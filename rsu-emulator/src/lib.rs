@@ -26,6 +26,7 @@ use v2x_codec::domain::{
     SpeedHarmonization,
 };
 use v2x_codec::Message;
+use v2x_link::security::{Inbound, NodeSecurity, Outbound, VerifyCounts};
 use v2x_link::wsm::{self, DropCounts, DropReason, Implausible};
 use v2x_link::{GeoPos, Instant, Node, NodeId, RxInfo, Transmit, TxMeta};
 use v2x_scenario::{Road, Scenario, Sends};
@@ -70,6 +71,9 @@ pub struct SenderStats {
     pub other_heard: u64,
     /// Drops by reason.
     pub dropped: DropCounts,
+    /// Its 1609.2 verifier (absent when it does not verify).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub verify: Option<VerifyCounts>,
 }
 
 fn is_zero(n: &u64) -> bool {
@@ -127,6 +131,9 @@ pub struct SenderParams {
     pub validity_s: f64,
     /// Standard deviation of its position measurement (m; 0 for none).
     pub noise_m: f64,
+    /// 1609.2: its credential (signs every frame) and trust (verifies the
+    /// BSMs it hears); unsecured unless set.
+    pub security: NodeSecurity,
 }
 
 impl SenderParams {
@@ -150,6 +157,7 @@ impl SenderParams {
             tx_interval_ms: 100,
             validity_s: 2.0,
             noise_m: 0.0,
+            security: NodeSecurity::unsecured(),
         }
     }
 
@@ -217,6 +225,8 @@ pub struct SenderNode {
     outbox: VecDeque<Transmit>,
     stats: SenderStats,
     clock_step: Option<ClockStep>,
+    outbound: Outbound,
+    inbound: Inbound,
 }
 
 /// A step of the sender's own clock (the one that stamps its messages'
@@ -285,6 +295,8 @@ impl SenderNode {
             outbox: VecDeque::new(),
             stats: SenderStats::default(),
             clock_step: None,
+            outbound: Outbound::new(&p.security),
+            inbound: Inbound::new(&p.security),
             road: p.road,
             truth: p.truth,
             tx_power_dbm: p.tx_power_dbm,
@@ -298,8 +310,11 @@ impl SenderNode {
     }
 
     /// What it did so far.
-    pub fn stats(&self) -> &SenderStats {
-        &self.stats
+    pub fn stats(&self) -> SenderStats {
+        SenderStats {
+            verify: self.inbound.counts(),
+            ..self.stats.clone()
+        }
     }
 
     /// Along-road position now (m).
@@ -437,7 +452,7 @@ impl SenderNode {
             tx_power_dbm: self.tx_power_dbm,
             channel: self.channel,
         };
-        match wsm::build_wsm(&meta, psid, message) {
+        match wsm::build_wsm_secured(&meta, psid, message, &mut self.outbound) {
             Ok(wsm) => {
                 self.outbox.push_back(Transmit { meta, wsm });
                 true
@@ -464,14 +479,14 @@ impl Node for SenderNode {
         p
     }
 
-    fn handle_receive(&mut self, _now: Instant, rx: &RxInfo, wsm: &[u8]) {
+    fn handle_receive(&mut self, now: Instant, rx: &RxInfo, wsm: &[u8]) {
         self.stats.received += 1;
         // Our own frames never reach us (the transport filters them, the
         // medium does not deliver them): one that names us is a spoof.
         let parsed = if rx.sender == self.id {
             Err(DropReason::Implausible(Implausible::OwnId))
         } else {
-            wsm::parse_wsm(wsm)
+            wsm::parse_wsm_secured(wsm, &mut self.inbound, now)
         };
         match parsed {
             Ok(r) => match r.message {

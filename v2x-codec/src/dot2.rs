@@ -141,7 +141,7 @@ impl Dot2Error {
 
 /// How an `Ieee1609Dot2Data` was secured, as far as this layer can tell.
 /// Serialized (and printed) under the names receivers report:
-/// `"unsecured"`, `"signed-unverified"`.
+/// `"unsecured"`, `"signed-unverified"`, `"signed"`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Security {
@@ -149,14 +149,18 @@ pub enum Security {
     Unsecured,
     /// `signedData` whose signature has not been verified.
     SignedUnverified,
+    /// `signedData` that a verifier above this layer accepted (this layer
+    /// never says so by itself).
+    Signed,
 }
 
 impl Security {
-    /// The stable name: `"unsecured"` or `"signed-unverified"`.
+    /// The stable name: `"unsecured"`, `"signed-unverified"` or `"signed"`.
     pub const fn name(self) -> &'static str {
         match self {
             Security::Unsecured => "unsecured",
             Security::SignedUnverified => "signed-unverified",
+            Security::Signed => "signed",
         }
     }
 }

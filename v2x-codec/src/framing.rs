@@ -46,11 +46,30 @@ pub fn wrap_wsm(frame: &[u8], header: &WsmRepr, out: &mut Vec<u8>) -> Result<(),
     Ok(())
 }
 
+/// Wraps an already encoded `Ieee1609Dot2Data` (a signed SPDU, say) in a
+/// WSM with `header`'s PSID and options (its `payload_len` is ignored). The
+/// octets are not checked: the signer produced them.
+pub fn wrap_wsm_dot2(dot2: &[u8], header: &WsmRepr, out: &mut Vec<u8>) -> Result<(), FramingError> {
+    let header = WsmRepr {
+        payload_len: dot2.len(),
+        ..*header
+    };
+    let start = out.len();
+    if let Err(e) = header.emit_header(out) {
+        out.truncate(start);
+        return Err(e.into());
+    }
+    out.extend_from_slice(dot2);
+    Ok(())
+}
+
 /// A WSM unwrapped down to the MessageFrame.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Unwrapped<'a> {
     /// The WSMP header.
     pub wsmp: WsmRepr,
+    /// The whole `Ieee1609Dot2Data` (the WSM data), for a verifier.
+    pub dot2: &'a [u8],
     /// The 1609.2 content, with the frame.
     pub content: Dot2Content<'a>,
 }
@@ -60,8 +79,13 @@ pub fn unwrap_wsm(buf: &[u8]) -> Result<Unwrapped<'_>, FramingError> {
     let wsm = Wsm::new_checked(buf)?;
     let wsmp = *wsm.repr();
     let start = wsm.header_len();
-    let content = dot2::parse(&buf[start..start + wsmp.payload_len])?;
-    Ok(Unwrapped { wsmp, content })
+    let data = &buf[start..start + wsmp.payload_len];
+    let content = dot2::parse(data)?;
+    Ok(Unwrapped {
+        wsmp,
+        dot2: data,
+        content,
+    })
 }
 
 #[cfg(test)]

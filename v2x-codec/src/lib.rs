@@ -37,7 +37,7 @@ pub mod wsmp;
 /// re-exported so that existing callers compile unchanged.
 pub mod ieee1609dot2 {
     pub use crate::dot2::*;
-    pub use crate::framing::{unwrap_wsm, wrap_wsm, Unwrapped};
+    pub use crate::framing::{unwrap_wsm, wrap_wsm, wrap_wsm_dot2, Unwrapped};
 }
 
 #[rustfmt::skip]

@@ -14,6 +14,7 @@
 //! - [`pcap`]: captures of WSMs as Wireshark expects them from a DSRC radio.
 //! - [`transport`]: UDP multicast between processes, the radio model applied
 //!   at each receiver (tokio + socket2, around a sans-IO core).
+//! - [`security`]: IEEE 1609.2 signing and verification on a node.
 //! - [`types`]: time, node ids, positions.
 //! - [`wsm`]: domain message <-> WSM, and the nodes' typed drop reasons.
 //! - [`driver`]: the tokio loop that runs one node on the UDP transport.
@@ -28,6 +29,7 @@ pub mod model;
 pub mod node;
 pub mod pcap;
 pub mod queue;
+pub mod security;
 pub mod transport;
 pub mod types;
 pub mod wsm;

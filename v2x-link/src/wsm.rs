@@ -9,9 +9,12 @@ use bytes::Bytes;
 use v2x_codec::ieee1609dot2::{self, Security};
 use v2x_codec::wsmp::{WsmRepr, WsmpOptions};
 use v2x_codec::{ConversionError, DecodeError, EncodeError, FramingError, Message};
+use v2x_security::VerifyError;
 
 use crate::counts::{CounterKey, Counts};
 use crate::node::dbm_i8;
+use crate::security::{Inbound, Outbound};
+use crate::types::Instant;
 use crate::types::TxMeta;
 
 /// Content that cannot be true; each names the check that refused it.
@@ -85,6 +88,18 @@ pub enum DropReason {
     /// a valid message, just not one for the planner.
     #[error("TravelerInformation that is not a queue advisory")]
     NotAQueueAdvisory,
+    /// The IEEE 1609.2 verifier refused the SPDU (before its frame was
+    /// decoded).
+    #[error("1609.2: {0}")]
+    Security(VerifyError),
+    /// A verified SPDU whose headerInfo PSID is not the WSM's.
+    #[error("1609.2 headerInfo PSID {spdu:#x} differs from the WSM's {wsm:#x}")]
+    PsidMismatch {
+        /// The WSMP header's PSID.
+        wsm: u32,
+        /// The signed headerInfo's PSID.
+        spdu: u64,
+    },
 }
 
 /// The counter key of a [`DropReason`]: its kind without the details.
@@ -106,12 +121,19 @@ pub enum DropKind {
     UnexpectedType,
     /// [`DropReason::NotAQueueAdvisory`].
     NotAQueueAdvisory,
+    /// [`DropReason::Security`], by the 1609.2 result name
+    /// ([`VerifyError::name`]).
+    Security(&'static str),
+    /// [`DropReason::PsidMismatch`].
+    PsidMismatch,
 }
 
 impl CounterKey for DropKind {
     /// `framing_<kind>`, `decode_<kind>`, `conversion`, `stale`,
     /// `implausible_<check>`, `duplicate`, `unexpected_type`,
-    /// `not_a_queue_advisory`.
+    /// `not_a_queue_advisory`, the 1609.2 result names
+    /// (`spdu_crypto_verification_failure`, `signer_certificate_not_found`,
+    /// ...: [`VerifyError::NAMES`]) and `spdu_consistency_psid_mismatch`.
     fn name(&self) -> Cow<'static, str> {
         match self {
             DropKind::Framing(k) => format!("framing_{k}").into(),
@@ -122,6 +144,8 @@ impl CounterKey for DropKind {
             DropKind::Duplicate => "duplicate".into(),
             DropKind::UnexpectedType => "unexpected_type".into(),
             DropKind::NotAQueueAdvisory => "not_a_queue_advisory".into(),
+            DropKind::Security(name) => (*name).into(),
+            DropKind::PsidMismatch => "spdu_consistency_psid_mismatch".into(),
         }
     }
 }
@@ -138,6 +162,8 @@ impl DropReason {
             DropReason::Duplicate => DropKind::Duplicate,
             DropReason::Unexpected(_) => DropKind::UnexpectedType,
             DropReason::NotAQueueAdvisory => DropKind::NotAQueueAdvisory,
+            DropReason::Security(e) => DropKind::Security(e.name()),
+            DropReason::PsidMismatch { .. } => DropKind::PsidMismatch,
         }
     }
 
@@ -160,6 +186,18 @@ impl DropCounts {
 /// Encodes `message` and wraps it in unsecured 1609.2 data in a WSM with
 /// `psid` and the channel and power of `meta`.
 pub fn build_wsm(meta: &TxMeta, psid: u32, message: &Message) -> Result<Bytes, EncodeError> {
+    build_wsm_secured(meta, psid, message, &mut Outbound::unsecured())
+}
+
+/// Encodes `message` and wraps it in 1609.2 data as `security` says
+/// (signed with generationTime = `meta.tx_time`, or unsecured) in a WSM with
+/// `psid` and the channel and power of `meta`.
+pub fn build_wsm_secured(
+    meta: &TxMeta,
+    psid: u32,
+    message: &Message,
+    security: &mut Outbound,
+) -> Result<Bytes, EncodeError> {
     let frame = v2x_codec::encode(message)?;
     let header = WsmRepr {
         options: WsmpOptions {
@@ -170,7 +208,11 @@ pub fn build_wsm(meta: &TxMeta, psid: u32, message: &Message) -> Result<Bytes, E
         ..WsmRepr::new(psid, 0)
     };
     let mut wsm = Vec::with_capacity(frame.len() + 24);
-    ieee1609dot2::wrap_wsm(&frame, &header, &mut wsm).map_err(|e| EncodeError::Uper {
+    let framed = match security.sign(&frame, psid, meta.tx_time) {
+        Some(spdu) => ieee1609dot2::wrap_wsm_dot2(&spdu, &header, &mut wsm),
+        None => ieee1609dot2::wrap_wsm(&frame, &header, &mut wsm),
+    };
+    framed.map_err(|e| EncodeError::Uper {
         what: "WSM",
         detail: e.to_string(),
     })?;
@@ -188,11 +230,34 @@ pub struct Received {
     pub message: Message,
 }
 
-/// Parses a WSM down to the domain message.
+/// Parses a WSM down to the domain message, without verification.
 pub fn parse_wsm(wsm: &[u8]) -> Result<Received, DropReason> {
+    parse_wsm_secured(wsm, &mut Inbound::unverified(), Instant::from_micros(0))
+}
+
+/// Parses a WSM down to the domain message; when `security` verifies, the
+/// 1609.2 SPDU must verify at `now` (and name the WSM's PSID) before the
+/// frame is decoded.
+pub fn parse_wsm_secured(
+    wsm: &[u8],
+    security: &mut Inbound,
+    now: Instant,
+) -> Result<Received, DropReason> {
     let unwrapped = ieee1609dot2::unwrap_wsm(wsm)?;
-    let security = unwrapped.content.security();
-    let wire = v2x_codec::decode_frame(unwrapped.content.payload())?;
+    let (frame, security) = match security.verify(&unwrapped, now) {
+        Err(e) => return Err(DropReason::Security(e)),
+        Ok(Some(verified)) => {
+            if verified.psid != u64::from(unwrapped.wsmp.psid) {
+                return Err(DropReason::PsidMismatch {
+                    wsm: unwrapped.wsmp.psid,
+                    spdu: verified.psid,
+                });
+            }
+            (verified.payload, Security::Signed)
+        }
+        Ok(None) => (unwrapped.content.payload(), unwrapped.content.security()),
+    };
+    let wire = v2x_codec::decode_frame(frame)?;
     let message = Message::from_wire(&wire)?;
     Ok(Received {
         psid: unwrapped.wsmp.psid,

@@ -18,6 +18,7 @@ pub mod geometry;
 pub mod overrides;
 pub mod ranges;
 pub mod schema;
+pub mod security;
 pub mod sends;
 pub mod validate;
 
@@ -27,5 +28,6 @@ pub use schema::{
     DshTable, Ego, Gilbert, Jitter, LinkConfig, LinkModel, Outage, PairOverride, Queue, Road, Rsu,
     Run, Scenario, Traffic, Uav,
 };
+pub use security::{AttackKind, Attacker, SecurityMode, SecurityTable};
 pub use sends::{MessageKind, Sends};
 pub use validate::{ScenarioError, MAX_TRAFFIC_VEHICLES};

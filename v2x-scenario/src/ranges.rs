@@ -255,6 +255,35 @@ pub fn check(s: &Scenario) -> Result<(), OutOfRange> {
         f64::from(r.psid),
         Range::closed(0.0, f64::from(v2x_codec::wsmp::PSID_MAX)),
     );
+    let sec = &s.security;
+    c.field(
+        "security.max_age_ms",
+        sec.max_age_ms as f64,
+        Range::closed(1.0, 3_600_000.0),
+    );
+    c.field(
+        "security.max_ahead_ms",
+        sec.max_ahead_ms as f64,
+        Range::closed(0.0, 3_600_000.0),
+    );
+    for (i, a) in s.attacker.iter().enumerate() {
+        c.field(format!("attacker.{i}.position_m"), a.position_m, ALONG);
+        c.field(
+            format!("attacker.{i}.rate_hz"),
+            a.rate_hz,
+            Range::above(0.0, 1000.0),
+        );
+        c.field(
+            format!("attacker.{i}.delay_ms"),
+            a.delay_ms as f64,
+            Range::closed(0.0, 3_600_000.0),
+        );
+        c.field(
+            format!("attacker.{i}.lead_m"),
+            a.lead_m,
+            Range::closed(-1.0e4, 1.0e4),
+        );
+    }
     c.finish()
 }
 

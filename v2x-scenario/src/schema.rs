@@ -9,6 +9,7 @@ use std::fmt;
 use std::sync::OnceLock;
 
 use crate::geometry::{LatLon, RoadGeometry};
+use crate::security::{Attacker, SecurityTable};
 use crate::sends::Sends;
 
 /// The `[link]` table and its parts are the link crate's, so that every tool reads it
@@ -59,6 +60,13 @@ pub struct Scenario {
     /// Run control.
     #[serde(default)]
     pub run: Run,
+    /// IEEE 1609.2: signed (default) or unsecured, the PKI, the receivers'
+    /// generationTime window.
+    #[serde(default)]
+    pub security: SecurityTable,
+    /// Attackers on the road (default none).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub attacker: Vec<Attacker>,
 }
 
 /// The road: a straight line from `origin` along `heading_deg`, or a polyline `points`.

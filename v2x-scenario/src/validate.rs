@@ -102,6 +102,9 @@ pub enum ScenarioError {
         /// `traffic.vehicles`.
         vehicles: u32,
     },
+    /// Two nodes (RSUs, the UAV, the ego, attackers) with the same id.
+    #[error("node id {0} is used twice (rsu, uav, attacker ids and the ego's 100 must differ)")]
+    DuplicateNodeId(u32),
     /// Background-car ids that include another node's.
     #[error("traffic ids {first}..{end} include node id {id}, which is taken")]
     IdTaken {
@@ -180,6 +183,14 @@ impl Scenario {
                 return Err(ScenarioError::TooFewRoadPoints(p.len()));
             }
         }
+        let mut seen = std::collections::BTreeSet::new();
+        let nodes = self.rsu.iter().map(|r| r.id);
+        let nodes = nodes.chain(self.uav.map(|u| u.id)).chain([EGO_NODE_ID]);
+        for id in nodes.chain(self.attacker.iter().map(|a| a.id)) {
+            if !seen.insert(id) {
+                return Err(ScenarioError::DuplicateNodeId(id));
+            }
+        }
         if let Some(t) = &self.traffic {
             if t.vehicles > MAX_TRAFFIC_VEHICLES {
                 return Err(ScenarioError::TooManyVehicles(t.vehicles));
@@ -215,6 +226,7 @@ impl Scenario {
                 .iter()
                 .map(|r| r.id)
                 .chain(self.uav.map(|u| u.id))
+                .chain(self.attacker.iter().map(|a| a.id))
                 .chain([EGO_NODE_ID]);
             for id in taken {
                 if ids.contains(&u64::from(id)) {

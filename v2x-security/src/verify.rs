@@ -236,7 +236,7 @@ type ReplayKey = [u8; 24];
 
 /// A cached certificate. Its key's [`KeyTable`] is built when it signs a
 /// second SPDU: a certificate seen once does not pay for it.
-#[derive(Debug)]
+#[derive(Debug, Clone)]
 struct Entry {
     info: CertInfo,
     uses: u32,
@@ -244,7 +244,7 @@ struct Entry {
 }
 
 /// The sans-IO verifier (module docs).
-#[derive(Debug)]
+#[derive(Debug, Clone)]
 pub struct Verifier {
     config: VerifierConfig,
     /// The anchor, intermediates and pinned certificates: never evicted.
@@ -317,6 +317,19 @@ impl Verifier {
         let id = info.id;
         self.trusted.insert(id, info);
         Ok(id)
+    }
+
+    /// Its limits.
+    pub fn config(&self) -> VerifierConfig {
+        self.config
+    }
+
+    /// The same trust with other limits (meant for a verifier that has
+    /// verified nothing yet: entries beyond smaller limits leave as new
+    /// ones arrive).
+    pub fn with_config(mut self, config: VerifierConfig) -> Self {
+        self.config = config;
+        self
     }
 
     /// What the verifier has done.

@@ -7,6 +7,8 @@
 //! - [`run`]: one profile on one scenario: the emulated world, or, for
 //!   `link.model = "ideal"`, DSH on ideal information (the link bypassed).
 //!   The one place that decides between the two.
+//! - [`keys`]: the nodes' 1609.2 credentials and trust, from the
+//!   scenario's `[security]` table.
 //! - [`report`]: `metrics.json`, the one serde type `v2x run`, `v2x sweep`
 //!   and `obu-agent` all write.
 //!
@@ -16,10 +18,12 @@
 
 #[doc(hidden)]
 pub mod fuzzing;
+pub mod keys;
 pub mod report;
 pub mod run;
 pub mod world;
 
+pub use keys::{Keys, KeysError};
 pub use report::{LinkReport, RunReport, RuntimeReport, SenderReport};
 pub use run::{run_profile, ProfileRun};
 pub use world::{Emulation, World, WorldError};

@@ -14,12 +14,13 @@ use std::collections::{BTreeMap, BinaryHeap, HashMap};
 use dsh::{Metrics, Profile, Sample};
 use obu_agent::background::{BackgroundStats, BackgroundVehicle};
 use obu_agent::{MessageStats, ObuNode, ObuParams, EGO_ID};
-use rsu_emulator::SenderNode;
+use rsu_emulator::{SenderNode, SenderParams};
 use v2x_link::medium::MediumError;
 use v2x_link::pcap::{PcapError, PcapTap, WsmPcapWriter};
 use v2x_link::{GeoPos, Instant, Medium, MediumStats, Node, NodeId, RadioModel, Transmit};
 use v2x_scenario::Scenario;
 
+use crate::keys::{Keys, KeysError};
 use crate::report::SenderReport;
 
 /// Why a world could not be built.
@@ -31,6 +32,9 @@ pub enum WorldError {
     /// A capture could not be started.
     #[error(transparent)]
     Pcap(#[from] PcapError),
+    /// The `[security]` table's PKI.
+    #[error(transparent)]
+    Keys(#[from] KeysError),
 }
 
 /// The outcome of an emulated run.
@@ -123,10 +127,31 @@ impl World {
         Self::with_senders(scenario, profile, pcap, |s| s)
     }
 
+    /// As [`World::new`], with the keys given (a PKI loaded from a folder).
+    pub fn with_keys(
+        scenario: &Scenario,
+        keys: &Keys,
+        profile: Profile,
+        pcap: bool,
+    ) -> Result<Self, WorldError> {
+        Self::build(scenario, keys, profile, pcap, |s| s)
+    }
+
     /// As [`World::new`], with `wrap` applied to each sender (fault
     /// injection: [`SenderNode::with_clock_step`]).
     pub fn with_senders(
         scenario: &Scenario,
+        profile: Profile,
+        pcap: bool,
+        wrap: impl Fn(SenderNode) -> SenderNode,
+    ) -> Result<Self, WorldError> {
+        let keys = Keys::from_scenario(scenario)?;
+        Self::build(scenario, &keys, profile, pcap, wrap)
+    }
+
+    fn build(
+        scenario: &Scenario,
+        keys: &Keys,
         profile: Profile,
         pcap: bool,
         wrap: impl Fn(SenderNode) -> SenderNode,
@@ -141,19 +166,24 @@ impl World {
         )?;
         let psid = scenario.run.psid;
         let mut nodes = Vec::new();
+        let sender = |mut p: SenderParams, security| {
+            p.security = security;
+            AnyNode::Sender(wrap(SenderNode::new(p)))
+        };
         for i in 0..scenario.rsu.len() {
             nodes.extend(
-                SenderNode::rsu(scenario, i, epoch, psid).map(|s| AnyNode::Sender(wrap(s))),
+                SenderParams::rsu(scenario, i, epoch, psid).map(|p| sender(p, keys.rsu(i))),
             );
         }
-        nodes.extend(SenderNode::uav(scenario, epoch, psid).map(|s| AnyNode::Sender(wrap(s))));
-        nodes.push(AnyNode::Obu(ObuNode::new(ObuParams::from_scenario(
-            scenario, profile, EGO_ID, epoch,
-        ))));
+        nodes.extend(SenderParams::uav(scenario, epoch, psid).map(|p| sender(p, keys.uav())));
+        nodes.push(AnyNode::Obu(ObuNode::new(ObuParams {
+            security: keys.ego(),
+            ..ObuParams::from_scenario(scenario, profile, EGO_ID, epoch)
+        })));
         let ego = nodes.len() - 1;
         // Background cars ([traffic]) sit beside `nodes` with a timer heap, so
         // a step costs O(log n) in their number rather than a scan of all.
-        let traffic = BackgroundVehicle::platoon(scenario, epoch);
+        let traffic = BackgroundVehicle::platoon_with(scenario, epoch, |k| keys.car(k));
         let mut traffic_index = HashMap::new();
         let mut traffic_timers = BinaryHeap::new();
         for (k, car) in traffic.iter().enumerate() {
@@ -332,7 +362,7 @@ impl World {
                 AnyNode::Sender(s) => senders.push(SenderReport {
                     id: s.id().0,
                     role: s.role(),
-                    stats: s.stats().clone(),
+                    stats: s.stats(),
                 }),
                 AnyNode::Obu(o) => {
                     let (metrics, activation, messages) = o.finish();

@@ -1,0 +1,121 @@
+//! The `[security]` table (IEEE 1609.2: how nodes secure what they send and
+//! check what they receive) and the `[[attacker]]` nodes that try to get
+//! past it.
+
+use std::path::PathBuf;
+
+use serde::{Deserialize, Serialize};
+
+/// How every node secures its frames.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SecurityMode {
+    /// Every frame a signed SPDU; receivers verify before they believe.
+    #[default]
+    Signed,
+    /// Unsecured 1609.2 data, as round 1 sent it; receivers take what
+    /// decodes (signed SPDUs too, unverified).
+    Unsecured,
+}
+
+impl SecurityMode {
+    /// `signed` or `unsecured`.
+    pub const fn name(self) -> &'static str {
+        match self {
+            SecurityMode::Signed => "signed",
+            SecurityMode::Unsecured => "unsecured",
+        }
+    }
+}
+
+/// The `[security]` table.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SecurityTable {
+    /// `signed` (default) or `unsecured`.
+    pub mode: SecurityMode,
+    /// A PKI folder (`v2x pki init`); relative paths are from the current
+    /// directory. Default: a PKI derived from `run.seed`, in memory.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pki: Option<PathBuf>,
+    /// Oldest generationTime a receiver accepts, ms before its clock.
+    pub max_age_ms: u64,
+    /// Furthest generationTime a receiver accepts, ms after its clock
+    /// (clock skew; wall time between processes).
+    pub max_ahead_ms: u64,
+}
+
+impl Default for SecurityTable {
+    fn default() -> Self {
+        SecurityTable {
+            mode: SecurityMode::Signed,
+            pki: None,
+            max_age_ms: 2_000,
+            max_ahead_ms: 500,
+        }
+    }
+}
+
+/// What an attacker does.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AttackKind {
+    /// QueueWarnings with a made-up queue, signed by a certificate from a
+    /// PKI that does not chain to the receivers' trust anchor.
+    Forge,
+    /// Genuine frames it overhears, with bits of their MessageFrame flipped,
+    /// sent again at once.
+    Alter,
+    /// Genuine frames it overhears, sent again unchanged after `delay_ms`.
+    Replay,
+    /// QueueWarnings with a made-up queue, signed by a valid certificate of
+    /// the receivers' own PKI that lacks permission for their PSID.
+    WrongPsid,
+}
+
+impl AttackKind {
+    /// `forge`, `alter`, `replay` or `wrong_psid`.
+    pub const fn name(self) -> &'static str {
+        match self {
+            AttackKind::Forge => "forge",
+            AttackKind::Alter => "alter",
+            AttackKind::Replay => "replay",
+            AttackKind::WrongPsid => "wrong_psid",
+        }
+    }
+}
+
+/// An `[[attacker]]`: a node at a fixed roadside position.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Attacker {
+    /// What it does.
+    pub kind: AttackKind,
+    /// Node id (and, for `forge` and `wrong_psid`, the reports' sender id).
+    pub id: u32,
+    /// Along-road position (m).
+    pub position_m: f64,
+    /// Frames per second it sends at most (made-up reports for `forge` and
+    /// `wrong_psid`; copies of overheard frames for `alter` and `replay`).
+    #[serde(default = "default_rate_hz")]
+    pub rate_hz: f64,
+    /// `replay`: how long after hearing a frame it sends it again (ms).
+    #[serde(default = "default_delay_ms")]
+    pub delay_ms: u64,
+    /// `forge`, `wrong_psid`: back of the made-up queue, m upstream of the
+    /// real back of queue at the same time.
+    #[serde(default = "default_lead_m")]
+    pub lead_m: f64,
+}
+
+fn default_rate_hz() -> f64 {
+    10.0
+}
+
+fn default_delay_ms() -> u64 {
+    3_000
+}
+
+fn default_lead_m() -> f64 {
+    500.0
+}

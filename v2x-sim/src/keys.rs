@@ -1,0 +1,139 @@
+//! The credentials and trust of a scenario's nodes (its `[security]`
+//! table): who signs with which certificate, and what the verifying nodes
+//! trust.
+//!
+//! Without `security.pki`, the PKI is derived from `run.seed`
+//! ([`Pki::from_seed`]), so every run stays reproducible byte for byte.
+//! Certificates are named after the node's place in the scenario: `rsu-<i>`
+//! (the i-th `[[rsu]]`), `uav-0`, `vehicle-0` (the ego), `vehicle-<k+1>`
+//! (background car k). RSU and UAV certificates permit their role's PSIDs
+//! and `run.psid`; vehicle certificates only the BSM's.
+
+use v2x_link::security::{NodeSecurity, Trust};
+use v2x_scenario::{Scenario, SecurityMode};
+use v2x_security::pki::Role;
+use v2x_security::{Credential, Pki, VerifierConfig, VerifyError};
+
+/// Why a scenario's keys could not be made.
+#[derive(Debug, thiserror::Error)]
+pub enum KeysError {
+    /// The PKI's root or authorization CA does not verify.
+    #[error("security: the PKI's CA certificates do not verify: {0}")]
+    Trust(#[from] VerifyError),
+}
+
+/// The scenario's credentials and trust.
+#[derive(Debug, Clone)]
+pub struct Keys {
+    mode: SecurityMode,
+    pki: Pki,
+    trust: Trust,
+    extra_psid: u64,
+}
+
+impl Keys {
+    /// The keys of `scenario`: its PKI derived from `run.seed`.
+    pub fn from_scenario(scenario: &Scenario) -> Result<Self, KeysError> {
+        Self::with_pki(scenario, Pki::from_seed(scenario.run.seed))
+    }
+
+    /// The keys of `scenario` from `pki`.
+    pub fn with_pki(scenario: &Scenario, pki: Pki) -> Result<Self, KeysError> {
+        let sec = &scenario.security;
+        let config = VerifierConfig {
+            max_age_us: sec.max_age_ms.saturating_mul(1000),
+            max_ahead_us: sec.max_ahead_ms.saturating_mul(1000),
+            ..VerifierConfig::default()
+        };
+        let trust = Trust::new(
+            &pki.root.certificate,
+            std::slice::from_ref(&pki.authority.certificate_coer),
+            config,
+        )?;
+        Ok(Keys {
+            mode: sec.mode,
+            pki,
+            trust,
+            extra_psid: u64::from(scenario.run.psid),
+        })
+    }
+
+    /// Signed or unsecured.
+    pub fn mode(&self) -> SecurityMode {
+        self.mode
+    }
+
+    /// The PKI.
+    pub fn pki(&self) -> &Pki {
+        &self.pki
+    }
+
+    /// What verifying nodes trust.
+    pub fn trust(&self) -> &Trust {
+        &self.trust
+    }
+
+    /// The credential of the `index`-th node of `role` (see the module
+    /// docs for the names and permissions).
+    pub fn credential(&self, role: Role, index: u32) -> Credential {
+        let mut psids = role.psids().to_vec();
+        if role != Role::Vehicle && !psids.contains(&self.extra_psid) {
+            psids.push(self.extra_psid);
+        }
+        self.pki
+            .issue_with(&format!("{}-{index}", role.name()), &psids)
+    }
+
+    /// A node that signs with `role`/`index`'s credential and, when
+    /// `verifies`, verifies against the trust; unsecured in `unsecured`
+    /// mode.
+    pub fn node(&self, role: Role, index: u32, verifies: bool) -> NodeSecurity {
+        match self.mode {
+            SecurityMode::Unsecured => NodeSecurity::unsecured(),
+            SecurityMode::Signed => NodeSecurity {
+                credential: Some(self.credential(role, index)),
+                trust: verifies.then(|| self.trust.clone()),
+            },
+        }
+    }
+
+    /// The `index`-th `[[rsu]]`: signs, verifies the BSMs it hears.
+    pub fn rsu(&self, index: usize) -> NodeSecurity {
+        self.node(Role::Rsu, index as u32, true)
+    }
+
+    /// The `[uav]`: signs, verifies.
+    pub fn uav(&self) -> NodeSecurity {
+        self.node(Role::Uav, 0, true)
+    }
+
+    /// The ego's agent: signs its BSMs, verifies everything it hears.
+    pub fn ego(&self) -> NodeSecurity {
+        self.node(Role::Vehicle, 0, true)
+    }
+
+    /// Background car `k`: signs, verifies nothing.
+    pub fn car(&self, k: u32) -> NodeSecurity {
+        self.node(Role::Vehicle, k.saturating_add(1), false)
+    }
+
+    /// The end-entity certificates a run of `scenario` uses, by name (as
+    /// `OUT/pki/` holds them): RSUs, UAV, ego, background cars.
+    pub fn used(&self, scenario: &Scenario) -> Vec<(String, Credential)> {
+        if self.mode == SecurityMode::Unsecured {
+            return Vec::new();
+        }
+        let mut out = Vec::new();
+        for i in 0..scenario.rsu.len() {
+            out.push((format!("rsu-{i}"), self.credential(Role::Rsu, i as u32)));
+        }
+        if scenario.uav.is_some() {
+            out.push(("uav-0".into(), self.credential(Role::Uav, 0)));
+        }
+        let cars = scenario.traffic.map_or(0, |t| t.vehicles);
+        for k in 0..=cars {
+            out.push((format!("vehicle-{k}"), self.credential(Role::Vehicle, k)));
+        }
+        out
+    }
+}
