@@ -161,6 +161,13 @@ impl SenderParams {
         }
     }
 
+    /// A fixed RSU `id` with the scenario's road, queue and link and
+    /// default intervals, at along-road 0: the base that [`Self::rsu`] and
+    /// other roadside nodes (an attacker's) fill in.
+    pub fn rsu_like(scenario: &Scenario, id: u32, epoch: Instant, psid: u32) -> Self {
+        Self::common(scenario, Role::Rsu, id, epoch, psid)
+    }
+
     /// The `index`-th `[[rsu]]` of the scenario.
     pub fn rsu(scenario: &Scenario, index: usize, epoch: Instant, psid: u32) -> Option<Self> {
         let rsu = scenario.rsu.get(index)?;

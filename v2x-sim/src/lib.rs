@@ -7,6 +7,7 @@
 //! - [`run`]: one profile on one scenario: the emulated world, or, for
 //!   `link.model = "ideal"`, DSH on ideal information (the link bypassed).
 //!   The one place that decides between the two.
+//! - [`attacker`]: `[[attacker]]` nodes (forge, alter, replay, wrong_psid).
 //! - [`keys`]: the nodes' 1609.2 credentials and trust, from the
 //!   scenario's `[security]` table.
 //! - [`report`]: `metrics.json`, the one serde type `v2x run`, `v2x sweep`
@@ -16,6 +17,7 @@
 //! is seeded from the scenario, so the same scenario and seed give the same
 //! bytes.
 
+pub mod attacker;
 #[doc(hidden)]
 pub mod fuzzing;
 pub mod keys;

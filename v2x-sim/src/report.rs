@@ -91,6 +91,9 @@ pub struct RunReport {
     /// What each sender did (in process only).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub senders: Option<Vec<SenderReport>>,
+    /// What each `[[attacker]]` did (in process, when there are any).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub attackers: Option<Vec<crate::attacker::AttackerReport>>,
     /// The link's counters.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub link: Option<LinkReport>,
@@ -106,6 +109,7 @@ impl RunReport {
             metrics,
             messages: None,
             senders: None,
+            attackers: None,
             link: None,
             runtime: None,
         }

@@ -28,6 +28,7 @@ impl ProfileRun {
         if let Some(e) = &self.emulation {
             report.messages = Some(e.messages.clone());
             report.senders = Some(e.senders.clone());
+            report.attackers = (!e.attackers.is_empty()).then(|| e.attackers.clone());
             report.link = Some(LinkReport::Medium(e.medium.clone()));
         }
         report

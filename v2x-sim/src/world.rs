@@ -20,6 +20,7 @@ use v2x_link::pcap::{PcapError, PcapTap, WsmPcapWriter};
 use v2x_link::{GeoPos, Instant, Medium, MediumStats, Node, NodeId, RadioModel, Transmit};
 use v2x_scenario::Scenario;
 
+use crate::attacker::{AttackerNode, AttackerReport};
 use crate::keys::{Keys, KeysError};
 use crate::report::SenderReport;
 
@@ -50,6 +51,8 @@ pub struct Emulation {
     pub messages: MessageStats,
     /// The senders.
     pub senders: Vec<SenderReport>,
+    /// The `[[attacker]]`s.
+    pub attackers: Vec<AttackerReport>,
     /// The medium's counters.
     pub medium: MediumStats,
     /// pcap bytes per node name (`obu-100`, `rsu-1`, `uav-2`): what it sent
@@ -77,6 +80,7 @@ pub struct Emulation {
 enum AnyNode {
     Sender(SenderNode),
     Obu(ObuNode),
+    Attacker(AttackerNode),
 }
 
 impl AnyNode {
@@ -84,6 +88,7 @@ impl AnyNode {
         match self {
             AnyNode::Sender(s) => s,
             AnyNode::Obu(o) => o,
+            AnyNode::Attacker(a) => a,
         }
     }
 
@@ -91,6 +96,7 @@ impl AnyNode {
         match self {
             AnyNode::Sender(s) => format!("{}-{}", s.role().name(), s.id().0),
             AnyNode::Obu(o) => format!("obu-{}", o.id().0),
+            AnyNode::Attacker(a) => format!("attacker-{}", a.id().0),
         }
     }
 }
@@ -181,6 +187,11 @@ impl World {
             ..ObuParams::from_scenario(scenario, profile, EGO_ID, epoch)
         })));
         let ego = nodes.len() - 1;
+        for a in &scenario.attacker {
+            nodes.push(AnyNode::Attacker(AttackerNode::new(
+                scenario, a, keys, epoch,
+            )));
+        }
         // Background cars ([traffic]) sit beside `nodes` with a timer heap, so
         // a step costs O(log n) in their number rather than a scan of all.
         let traffic = BackgroundVehicle::platoon_with(scenario, epoch, |k| keys.car(k));
@@ -229,7 +240,7 @@ impl World {
     pub fn ego(&self) -> &ObuNode {
         match &self.nodes[self.ego] {
             AnyNode::Obu(o) => o,
-            AnyNode::Sender(_) => unreachable!("the ego slot holds the agent"),
+            _ => unreachable!("the ego slot holds the agent"),
         }
     }
 
@@ -352,6 +363,7 @@ impl World {
     /// The outcome (call after [`World::run`]).
     pub fn finish(self) -> Emulation {
         let mut senders = Vec::new();
+        let mut attackers = Vec::new();
         let mut result = None;
         let mut pcaps = BTreeMap::new();
         for (n, tap) in self.nodes.into_iter().zip(self.taps) {
@@ -368,6 +380,7 @@ impl World {
                     let (metrics, activation, messages) = o.finish();
                     result = Some((o.samples().to_vec(), metrics, activation, messages));
                 }
+                AnyNode::Attacker(a) => attackers.push(a.report()),
             }
         }
         let (samples, metrics, activation, messages) = result.expect("the ego node exists");
@@ -384,6 +397,7 @@ impl World {
             activation,
             messages,
             senders,
+            attackers,
             medium: self.medium.stats().clone(),
             pcaps,
             first_in_range_s: self.first_in_range_s,
