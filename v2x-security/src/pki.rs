@@ -199,6 +199,24 @@ impl Pki {
         }
     }
 
+    /// A PKI from a root and an authorization CA loaded elsewhere (e.g.
+    /// from files), issuing end entities from `authority`'s key, the keys
+    /// derived from `seed` as in [`Pki::with_params`]. The caller checks
+    /// that `authority` chains to `root`.
+    pub fn from_parts(
+        root: Credential,
+        authority: Credential,
+        seed: u64,
+        params: PkiParams,
+    ) -> Self {
+        Pki {
+            root,
+            authority,
+            seed,
+            params,
+        }
+    }
+
     /// The end-entity credential `index` of `role`, with the role's PSIDs,
     /// named `<role>-<index>.v2x.emulated`.
     pub fn issue(&self, role: Role, index: u32) -> Credential {

@@ -161,3 +161,20 @@ fn the_certificate_cache_is_count_bounded_and_counts_evictions() {
     assert_eq!(v.stats().cache_hits, hits + 1);
     let _ = SECOND;
 }
+
+#[test]
+fn a_pki_from_its_parts_issues_what_the_seeded_pki_issues() {
+    let pki = Pki::from_seed(21);
+    let rebuilt = Pki::from_parts(pki.root.clone(), pki.authority.clone(), 21, pki.params());
+    for role in Role::ALL {
+        assert_eq!(
+            rebuilt.issue(role, 3).certificate_coer,
+            pki.issue(role, 3).certificate_coer
+        );
+    }
+    // Another seed derives other end-entity keys from the same CA.
+    let other = Pki::from_parts(pki.root.clone(), pki.authority.clone(), 22, pki.params());
+    let (a, b) = (pki.issue(Role::Rsu, 0), other.issue(Role::Rsu, 0));
+    assert_ne!(a.certificate_coer, b.certificate_coer);
+    assert_eq!(a.certificate.issuer, b.certificate.issuer);
+}
