@@ -9,6 +9,9 @@
 //!   The one place that decides between the two.
 //! - [`report`]: `metrics.json`, the one serde type `v2x run`, `v2x sweep`
 //!   and `obu-agent` all write.
+//! - [`pki_files`]: the emulated PKI as a folder of COER certificates and
+//!   PEM keys, written and read back with typed errors (`v2x pki init`,
+//!   `v2x decode --trust`).
 //!
 //! Deterministic: nodes are stepped in a fixed order and every random draw
 //! is seeded from the scenario, so the same scenario and seed give the same
@@ -16,6 +19,7 @@
 
 #[doc(hidden)]
 pub mod fuzzing;
+pub mod pki_files;
 pub mod report;
 pub mod run;
 pub mod world;

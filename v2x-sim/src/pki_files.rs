@@ -1,0 +1,436 @@
+//! The emulated PKI on disk: a folder of COER certificates and PKCS#8 PEM
+//! keys, written by `v2x pki init` (and, certificates only, by a run into
+//! `OUT/pki/`), read back by the runners and by `v2x decode --trust`.
+//!
+//! ```text
+//! root.oer  root.key.pem         root CA (self-signed): the trust anchor
+//! aa.oer    aa.key.pem           authorization CA, issued by the root
+//! rsu-0.oer rsu-0.key.pem ...    end entities <name>.oer / <name>.key.pem
+//! ```
+//!
+//! Every file is written by an atomic rename, keys with mode 0600 on unix.
+//! Reading checks what a mistake on disk would break later: each file is a
+//! COER certificate (or PKCS#8 PEM key), each key belongs to its
+//! certificate, the authorization CA chains to the root and every end
+//! entity to the authorization CA. Each refusal is a [`PkiFileError`]
+//! naming the file.
+
+use std::collections::BTreeMap;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use v2x_security::cert::{verify_certificate_signature, Issuer};
+use v2x_security::{
+    decode_certificate, signing_key_from_pem, CertInfo, Certificate, Credential, Pki, PkiParams,
+    Role, SigningKey, Verifier, VerifierConfig,
+};
+
+/// The root CA's certificate file.
+pub const ROOT_CERT: &str = "root.oer";
+/// The root CA's key file.
+pub const ROOT_KEY: &str = "root.key.pem";
+/// The authorization CA's certificate file.
+pub const AA_CERT: &str = "aa.oer";
+/// The authorization CA's key file.
+pub const AA_KEY: &str = "aa.key.pem";
+
+/// Why a PKI folder could not be written or read. Every variant names the
+/// file.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum PkiFileError {
+    /// A file the folder must have is not there.
+    #[error("{}: missing", .path.display())]
+    Missing {
+        /// The file.
+        path: PathBuf,
+    },
+    /// Reading or writing failed.
+    #[error("{}: {source}", .path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The error.
+        source: std::io::Error,
+    },
+    /// Not a COER certificate, or one this emulation cannot use (implicit,
+    /// not P-256).
+    #[error("{}: not a COER certificate: {reason}", .path.display())]
+    NotCertificate {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        reason: String,
+    },
+    /// Not a PKCS#8 PEM P-256 private key.
+    #[error("{}: bad PEM: {reason}", .path.display())]
+    BadPem {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        reason: String,
+    },
+    /// The key is not the private key of the certificate beside it.
+    #[error("{}: key does not match the public key of {}", .path.display(), .certificate.display())]
+    KeyMismatch {
+        /// The key file.
+        path: PathBuf,
+        /// The certificate file.
+        certificate: PathBuf,
+    },
+    /// The certificate is not issued by the CA it should chain to.
+    #[error("{}: does not chain to {}: {reason}", .path.display(), .issuer.display())]
+    NotChained {
+        /// The certificate file.
+        path: PathBuf,
+        /// The CA certificate file it should chain to.
+        issuer: PathBuf,
+        /// Which check failed.
+        reason: String,
+    },
+    /// An end-entity name that is not a plain file stem.
+    #[error("{}: end-entity name {name:?} is not of letters, digits, '-' and '_'", .dir.display())]
+    BadName {
+        /// The folder.
+        dir: PathBuf,
+        /// The name.
+        name: String,
+    },
+}
+
+/// A certificate read from a file.
+#[derive(Debug, Clone)]
+pub struct CertFile {
+    /// The file it was read from.
+    pub path: PathBuf,
+    /// Decoded.
+    pub certificate: Certificate,
+    /// Its COER octets, as in the file.
+    pub coer: Vec<u8>,
+    /// What it says.
+    pub info: CertInfo,
+}
+
+/// The certificates of a PKI folder (no keys): what a receiver trusts.
+#[derive(Debug, Clone)]
+pub struct PkiCertificates {
+    /// `root.oer`.
+    pub root: CertFile,
+    /// `aa.oer`, checked to chain to the root.
+    pub authority: CertFile,
+    /// Every other `<name>.oer`, by name, each checked to chain to the
+    /// authorization CA.
+    pub end_entities: BTreeMap<String, CertFile>,
+}
+
+/// A PKI folder read back with its keys.
+#[derive(Debug, Clone)]
+pub struct LoadedPki {
+    pki: Pki,
+    end_entities: BTreeMap<String, Credential>,
+}
+
+impl LoadedPki {
+    /// The PKI: the loaded root and authorization CA, issuing from the
+    /// loaded AA key.
+    pub fn pki(&self) -> &Pki {
+        &self.pki
+    }
+
+    /// The end entities the folder holds, by name (`rsu-0`, ...).
+    pub fn end_entities(&self) -> &BTreeMap<String, Credential> {
+        &self.end_entities
+    }
+
+    /// The credential `<role>-<index>`: the folder's if it has one, else
+    /// issued now from the loaded authorization CA (deterministic in the
+    /// seed and the name, like [`Pki::issue`]).
+    pub fn credential(&self, role: Role, index: u32) -> Credential {
+        let name = format!("{}-{index}", role.name());
+        match self.end_entities.get(&name) {
+            Some(credential) => credential.clone(),
+            None => self.pki.issue(role, index),
+        }
+    }
+}
+
+fn is_valid_name(name: &str) -> bool {
+    !name.is_empty()
+        && name
+            .bytes()
+            .all(|b| b.is_ascii_alphanumeric() || b == b'-' || b == b'_')
+        && !matches!(name, "root" | "aa")
+}
+
+fn check_names(dir: &Path, end_entities: &[(String, Credential)]) -> Result<(), PkiFileError> {
+    match end_entities.iter().find(|(name, _)| !is_valid_name(name)) {
+        Some((name, _)) => Err(PkiFileError::BadName {
+            dir: dir.to_owned(),
+            name: name.clone(),
+        }),
+        None => Ok(()),
+    }
+}
+
+/// Writes `bytes` to `path` through a temporary file in the same folder and
+/// a rename, so a reader never sees half a file; `secret` files get mode
+/// 0600 on unix from their creation on.
+fn write_atomic(path: &Path, bytes: &[u8], secret: bool) -> Result<(), PkiFileError> {
+    let io = |source| PkiFileError::Io {
+        path: path.to_owned(),
+        source,
+    };
+    let file_name = path.file_name().map(|n| n.to_string_lossy().into_owned());
+    let tmp = path.with_file_name(format!(".{}.tmp", file_name.unwrap_or_default()));
+    let mut options = std::fs::OpenOptions::new();
+    options.write(true).create(true).truncate(true);
+    #[cfg(unix)]
+    if secret {
+        use std::os::unix::fs::OpenOptionsExt;
+        options.mode(0o600);
+    }
+    #[cfg(not(unix))]
+    let _ = secret;
+    let mut file = options.open(&tmp).map_err(io)?;
+    file.write_all(bytes)
+        .and_then(|()| file.sync_all())
+        .map_err(io)?;
+    drop(file);
+    std::fs::rename(&tmp, path).map_err(io)
+}
+
+fn write_folder(
+    dir: &Path,
+    pki: &Pki,
+    end_entities: &[(String, Credential)],
+    keys: bool,
+) -> Result<(), PkiFileError> {
+    check_names(dir, end_entities)?;
+    std::fs::create_dir_all(dir).map_err(|source| PkiFileError::Io {
+        path: dir.to_owned(),
+        source,
+    })?;
+    let parts = [("root", &pki.root), ("aa", &pki.authority)]
+        .into_iter()
+        .chain(end_entities.iter().map(|(n, c)| (n.as_str(), c)));
+    for (name, credential) in parts {
+        write_atomic(
+            &dir.join(format!("{name}.oer")),
+            &credential.certificate_coer,
+            false,
+        )?;
+        if keys {
+            let pem = credential.key_pem();
+            write_atomic(&dir.join(format!("{name}.key.pem")), pem.as_bytes(), true)?;
+        }
+    }
+    Ok(())
+}
+
+/// Writes `pki`'s root and authorization CA and `end_entities` (name,
+/// credential) to `dir` (created if needed): `<name>.oer` and
+/// `<name>.key.pem` each, `root.oer` first.
+pub fn write_pki(
+    dir: &Path,
+    pki: &Pki,
+    end_entities: &[(String, Credential)],
+) -> Result<(), PkiFileError> {
+    write_folder(dir, pki, end_entities, true)
+}
+
+/// Like [`write_pki`], certificates only (what a run publishes: the
+/// receivers' trust and the senders' certificates, no private keys).
+pub fn write_certificates(
+    dir: &Path,
+    pki: &Pki,
+    end_entities: &[(String, Credential)],
+) -> Result<(), PkiFileError> {
+    write_folder(dir, pki, end_entities, false)
+}
+
+fn read(path: &Path) -> Result<Vec<u8>, PkiFileError> {
+    std::fs::read(path).map_err(|source| {
+        if source.kind() == std::io::ErrorKind::NotFound {
+            PkiFileError::Missing {
+                path: path.to_owned(),
+            }
+        } else {
+            PkiFileError::Io {
+                path: path.to_owned(),
+                source,
+            }
+        }
+    })
+}
+
+/// Reads one COER certificate file.
+pub fn read_certificate(path: &Path) -> Result<CertFile, PkiFileError> {
+    let coer = read(path)?;
+    let not_cert = |reason: String| PkiFileError::NotCertificate {
+        path: path.to_owned(),
+        reason,
+    };
+    let certificate = decode_certificate(&coer).map_err(|e| not_cert(e.to_string()))?;
+    let info = CertInfo::new(&certificate, &coer).map_err(|e| not_cert(e.to_string()))?;
+    Ok(CertFile {
+        path: path.to_owned(),
+        certificate,
+        coer,
+        info,
+    })
+}
+
+/// Reads the PEM key at `path` and checks it is `cert`'s.
+fn read_key(path: &Path, cert: &CertFile) -> Result<SigningKey, PkiFileError> {
+    let bytes = read(path)?;
+    let bad_pem = |reason: String| PkiFileError::BadPem {
+        path: path.to_owned(),
+        reason,
+    };
+    let text = std::str::from_utf8(&bytes).map_err(|_| bad_pem("not UTF-8 text".into()))?;
+    let key = signing_key_from_pem(text).map_err(|e| bad_pem(e.to_string()))?;
+    if *key.verifying_key() != cert.info.key {
+        return Err(PkiFileError::KeyMismatch {
+            path: path.to_owned(),
+            certificate: cert.path.clone(),
+        });
+    }
+    Ok(key)
+}
+
+/// Checks that `cert` is issued by `issuer` (digest and signature).
+fn check_issued_by(cert: &CertFile, issuer: &CertFile) -> Result<(), PkiFileError> {
+    let not_chained = |reason: &str| PkiFileError::NotChained {
+        path: cert.path.clone(),
+        issuer: issuer.path.clone(),
+        reason: reason.to_owned(),
+    };
+    if cert.info.issuer != Issuer::Digest(issuer.info.id) {
+        return Err(not_chained("issuer digest is not the CA's HashedId8"));
+    }
+    if !verify_certificate_signature(&cert.certificate, &issuer.info.key, Some(&issuer.info.hash)) {
+        return Err(not_chained("issuer signature does not verify"));
+    }
+    Ok(())
+}
+
+/// The end-entity names of the `<name>.oer` files in `dir`, sorted.
+fn end_entity_names(dir: &Path) -> Result<Vec<String>, PkiFileError> {
+    let io = |source| PkiFileError::Io {
+        path: dir.to_owned(),
+        source,
+    };
+    let mut names = Vec::new();
+    for entry in std::fs::read_dir(dir).map_err(io)? {
+        let file_name = entry.map_err(io)?.file_name();
+        let Some(name) = file_name.to_str().and_then(|n| n.strip_suffix(".oer")) else {
+            continue;
+        };
+        if is_valid_name(name) {
+            names.push(name.to_owned());
+        }
+    }
+    names.sort();
+    Ok(names)
+}
+
+/// Reads the certificates of the PKI folder `dir` (keys are not needed):
+/// the root, the authorization CA (checked to chain to the root, as a
+/// [`Verifier`] trusting the root accepts it) and every other `<name>.oer`
+/// (checked to chain to the authorization CA).
+pub fn load_certificates(dir: &Path) -> Result<PkiCertificates, PkiFileError> {
+    let root = read_certificate(&dir.join(ROOT_CERT))?;
+    let authority = read_certificate(&dir.join(AA_CERT))?;
+    let chain_error = |path: &Path, reason: String| PkiFileError::NotChained {
+        path: path.to_owned(),
+        issuer: root.path.clone(),
+        reason,
+    };
+    let mut verifier = Verifier::new(&root.certificate, VerifierConfig::default())
+        .map_err(|e| chain_error(&root.path, e.to_string()))?;
+    verifier
+        .add_ca(&authority.coer)
+        .map_err(|e| chain_error(&authority.path, e.to_string()))?;
+    let mut end_entities = BTreeMap::new();
+    for name in end_entity_names(dir)? {
+        let cert = read_certificate(&dir.join(format!("{name}.oer")))?;
+        check_issued_by(&cert, &authority)?;
+        end_entities.insert(name, cert);
+    }
+    Ok(PkiCertificates {
+        root,
+        authority,
+        end_entities,
+    })
+}
+
+impl PkiCertificates {
+    /// A verifier trusting the root, with the authorization CA added and
+    /// every end-entity certificate known, so that SPDUs naming them by
+    /// digest resolve.
+    pub fn verifier(&self, config: VerifierConfig) -> Result<Verifier, PkiFileError> {
+        let chain_error = |cert: &CertFile, reason: String| PkiFileError::NotChained {
+            path: cert.path.clone(),
+            issuer: self.root.path.clone(),
+            reason,
+        };
+        let mut verifier = Verifier::new(&self.root.certificate, config)
+            .map_err(|e| chain_error(&self.root, e.to_string()))?;
+        verifier
+            .add_ca(&self.authority.coer)
+            .map_err(|e| chain_error(&self.authority, e.to_string()))?;
+        for cert in self.end_entities.values() {
+            // Chained to the AA when loaded; pinned, its validity and
+            // permissions are still checked on every SPDU.
+            verifier
+                .pin_certificate(&cert.coer)
+                .map_err(|e| chain_error(cert, e.to_string()))?;
+        }
+        Ok(verifier)
+    }
+}
+
+/// The issuing parameters of a loaded authorization CA: its start and
+/// length of validity, end entities for the default length or the CA's,
+/// whichever is shorter. For a folder written from `Pki::from_seed`, these
+/// are the default parameters, so certificates issued on the fly are the
+/// ones the seeded PKI issues.
+fn params_of(authority: &CertInfo) -> PkiParams {
+    let default = PkiParams::default();
+    let hours = (authority.valid_until_us - authority.valid_from_us) / 3_600_000_000;
+    let ca_hours = u16::try_from(hours).unwrap_or(u16::MAX);
+    PkiParams {
+        valid_from_s: u32::try_from(authority.valid_from_us / 1_000_000).unwrap_or(u32::MAX),
+        ca_validity_hours: ca_hours,
+        end_entity_validity_hours: default.end_entity_validity_hours.min(ca_hours),
+    }
+}
+
+/// Reads the PKI folder `dir` with its keys: root and authorization CA
+/// (certificates, keys, the chain), every end-entity pair present (each
+/// `<name>.oer` needs its `<name>.key.pem`). End entities the folder does
+/// not hold are issued from the loaded authorization CA with keys derived
+/// from `seed`.
+pub fn load_pki(dir: &Path, seed: u64) -> Result<LoadedPki, PkiFileError> {
+    let certificates = load_certificates(dir)?;
+    let credential = |cert: &CertFile, key_file: &str| -> Result<Credential, PkiFileError> {
+        let key = read_key(&dir.join(key_file), cert)?;
+        Ok(Credential {
+            certificate: cert.certificate.clone(),
+            certificate_coer: cert.coer.clone(),
+            key,
+        })
+    };
+    let root = credential(&certificates.root, ROOT_KEY)?;
+    let authority = credential(&certificates.authority, AA_KEY)?;
+    let mut end_entities = BTreeMap::new();
+    for (name, cert) in &certificates.end_entities {
+        let loaded = credential(cert, &format!("{name}.key.pem"))?;
+        end_entities.insert(name.clone(), loaded);
+    }
+    let params = params_of(&certificates.authority.info);
+    Ok(LoadedPki {
+        pki: Pki::from_parts(root, authority, seed, params),
+        end_entities,
+    })
+}

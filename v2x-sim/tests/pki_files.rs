@@ -1,0 +1,223 @@
+//! The PKI folder: written and read back byte for byte, and every broken
+//! file refused with a typed error that names it.
+
+use std::path::Path;
+
+use v2x_security::pki::PSID_BSM;
+use v2x_security::{Credential, Pki, Role, Signer, SignerForm, VerifierConfig};
+use v2x_sim::pki_files::{
+    load_certificates, load_pki, write_certificates, write_pki, PkiFileError,
+};
+
+const SEED: u64 = 7;
+/// 2024-06-01 00:00 UTC in Time64, inside the default validity.
+const NOW: u64 = 644_284_805_000_000;
+
+fn end_entities(pki: &Pki) -> Vec<(String, Credential)> {
+    [
+        (Role::Rsu, 0),
+        (Role::Uav, 0),
+        (Role::Vehicle, 0),
+        (Role::Vehicle, 1),
+    ]
+    .into_iter()
+    .map(|(role, i)| (format!("{}-{i}", role.name()), pki.issue(role, i)))
+    .collect()
+}
+
+fn written(seed: u64) -> (tempfile::TempDir, Pki) {
+    let dir = tempfile::tempdir().unwrap();
+    let pki = Pki::from_seed(seed);
+    write_pki(dir.path(), &pki, &end_entities(&pki)).unwrap();
+    (dir, pki)
+}
+
+fn same_credential(a: &Credential, b: &Credential) {
+    assert_eq!(a.certificate_coer, b.certificate_coer);
+    assert_eq!(a.key.to_bytes(), b.key.to_bytes());
+}
+
+fn assert_names(error: &PkiFileError, file: &str) {
+    let message = error.to_string();
+    assert!(message.contains(file), "{message:?} names {file}");
+    assert!(!message.contains('\n'), "one line: {message:?}");
+}
+
+#[test]
+fn write_then_load_gives_the_same_certificates_and_keys() {
+    let (dir, pki) = written(SEED);
+    let loaded = load_pki(dir.path(), SEED).unwrap();
+    same_credential(&loaded.pki().root, &pki.root);
+    same_credential(&loaded.pki().authority, &pki.authority);
+    assert_eq!(loaded.pki().params(), pki.params());
+    let names: Vec<_> = loaded.end_entities().keys().cloned().collect();
+    assert_eq!(names, ["rsu-0", "uav-0", "vehicle-0", "vehicle-1"]);
+    for (name, credential) in end_entities(&pki) {
+        same_credential(&loaded.end_entities()[&name], &credential);
+        let bytes = std::fs::read(dir.path().join(format!("{name}.oer"))).unwrap();
+        assert_eq!(bytes, credential.certificate_coer);
+    }
+    // Held and issued on the fly: both what the seeded PKI issues.
+    same_credential(
+        &loaded.credential(Role::Vehicle, 1),
+        &pki.issue(Role::Vehicle, 1),
+    );
+    same_credential(
+        &loaded.credential(Role::Vehicle, 9),
+        &pki.issue(Role::Vehicle, 9),
+    );
+    same_credential(&loaded.credential(Role::Rsu, 3), &pki.issue(Role::Rsu, 3));
+}
+
+#[cfg(unix)]
+#[test]
+fn keys_are_private_and_certificates_are_not() {
+    use std::os::unix::fs::PermissionsExt;
+    let (dir, _) = written(SEED);
+    let mode = |f: &str| {
+        std::fs::metadata(dir.path().join(f))
+            .unwrap()
+            .permissions()
+            .mode()
+            & 0o777
+    };
+    assert_eq!(mode("root.key.pem"), 0o600);
+    assert_eq!(mode("vehicle-0.key.pem"), 0o600);
+    assert_ne!(mode("root.oer") & 0o044, 0, "certificates are readable");
+    let leftovers: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .filter(|n| n.ends_with(".tmp"))
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+}
+
+#[test]
+fn certificates_only_load_as_trust_and_verify_digest_signers() {
+    let dir = tempfile::tempdir().unwrap();
+    let pki = Pki::from_seed(SEED);
+    write_certificates(dir.path(), &pki, &end_entities(&pki)).unwrap();
+    assert!(!dir.path().join("root.key.pem").exists());
+    assert!(!dir.path().join("rsu-0.key.pem").exists());
+    // Without keys it is trust, not a PKI one can issue from.
+    let error = load_pki(dir.path(), SEED).unwrap_err();
+    assert!(matches!(error, PkiFileError::Missing { .. }), "{error}");
+    assert_names(&error, "root.key.pem");
+
+    let trust = load_certificates(dir.path()).unwrap();
+    assert_eq!(trust.end_entities.len(), 4);
+    let mut verifier = trust.verifier(VerifierConfig::default()).unwrap();
+    let signer = Signer::new(pki.issue(Role::Vehicle, 1));
+    let spdu = signer.sign_with(&[0x00, 0x14, 0x01], PSID_BSM, NOW, SignerForm::Digest);
+    let verified = verifier.verify(&spdu, NOW).unwrap();
+    assert_eq!(verified.signer, signer.id());
+    // A vehicle the folder does not hold, by digest: unknown.
+    let stranger = Signer::new(pki.issue(Role::Vehicle, 5));
+    let spdu = stranger.sign_with(&[0x00, 0x14, 0x02], PSID_BSM, NOW, SignerForm::Digest);
+    let error = verifier.verify(&spdu, NOW).unwrap_err();
+    assert_eq!(error.name(), "signer_certificate_not_found");
+}
+
+fn corrupt(dir: &Path, file: &str, change: impl FnOnce(&mut Vec<u8>)) {
+    let path = dir.join(file);
+    let mut bytes = std::fs::read(&path).unwrap();
+    change(&mut bytes);
+    std::fs::write(path, bytes).unwrap();
+}
+
+#[test]
+fn a_truncated_certificate_is_refused_naming_it() {
+    for file in ["root.oer", "aa.oer", "uav-0.oer"] {
+        let (dir, _) = written(SEED);
+        corrupt(dir.path(), file, |b| b.truncate(b.len() - 9));
+        let error = load_pki(dir.path(), SEED).unwrap_err();
+        assert!(
+            matches!(error, PkiFileError::NotCertificate { .. }),
+            "{error}"
+        );
+        assert_names(&error, file);
+        let error = load_certificates(dir.path()).unwrap_err();
+        assert_names(&error, file);
+    }
+    let (dir, _) = written(SEED);
+    corrupt(dir.path(), "rsu-0.oer", |b| b.clear());
+    assert_names(&load_pki(dir.path(), SEED).unwrap_err(), "rsu-0.oer");
+}
+
+#[test]
+fn a_corrupted_pem_is_refused_naming_it() {
+    let (dir, _) = written(SEED);
+    // A character in the middle of the base64 body.
+    corrupt(dir.path(), "vehicle-1.key.pem", |b| {
+        let i = b.len() / 2;
+        b[i] = if b[i] == b'!' { b'?' } else { b'!' };
+    });
+    let error = load_pki(dir.path(), SEED).unwrap_err();
+    assert!(matches!(error, PkiFileError::BadPem { .. }), "{error}");
+    assert_names(&error, "vehicle-1.key.pem");
+
+    let (dir, _) = written(SEED);
+    corrupt(dir.path(), "aa.key.pem", |b| *b = b"not a key\n".to_vec());
+    let error = load_pki(dir.path(), SEED).unwrap_err();
+    assert!(matches!(error, PkiFileError::BadPem { .. }), "{error}");
+    assert_names(&error, "aa.key.pem");
+}
+
+#[test]
+fn a_key_swapped_between_end_entities_is_refused_naming_both_files() {
+    let (dir, _) = written(SEED);
+    let a = dir.path().join("vehicle-0.key.pem");
+    let b = dir.path().join("rsu-0.key.pem");
+    let (ka, kb) = (std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+    std::fs::write(&a, kb).unwrap();
+    std::fs::write(&b, ka).unwrap();
+    let error = load_pki(dir.path(), SEED).unwrap_err();
+    assert!(matches!(error, PkiFileError::KeyMismatch { .. }), "{error}");
+    // rsu-0 is read first.
+    assert_names(&error, "rsu-0.key.pem");
+    assert_names(&error, "rsu-0.oer");
+}
+
+#[test]
+fn an_authority_from_another_seed_does_not_chain_to_the_root() {
+    let (dir, _) = written(SEED);
+    let (other, _) = written(SEED + 1);
+    for file in ["aa.oer", "aa.key.pem"] {
+        std::fs::copy(other.path().join(file), dir.path().join(file)).unwrap();
+    }
+    let error = load_pki(dir.path(), SEED).unwrap_err();
+    assert!(matches!(error, PkiFileError::NotChained { .. }), "{error}");
+    assert_names(&error, "aa.oer");
+    assert_names(&error, "root.oer");
+}
+
+#[test]
+fn an_end_entity_from_another_pki_does_not_chain_to_the_authority() {
+    let (dir, _) = written(SEED);
+    let (other, _) = written(SEED + 1);
+    for file in ["uav-0.oer", "uav-0.key.pem"] {
+        std::fs::copy(other.path().join(file), dir.path().join(file)).unwrap();
+    }
+    let error = load_certificates(dir.path()).unwrap_err();
+    assert!(matches!(error, PkiFileError::NotChained { .. }), "{error}");
+    assert_names(&error, "uav-0.oer");
+    assert_names(&error, "aa.oer");
+}
+
+#[test]
+fn missing_files_and_bad_names_are_typed() {
+    let (dir, _) = written(SEED);
+    std::fs::remove_file(dir.path().join("vehicle-0.key.pem")).unwrap();
+    let error = load_pki(dir.path(), SEED).unwrap_err();
+    assert!(matches!(error, PkiFileError::Missing { .. }), "{error}");
+    assert_names(&error, "vehicle-0.key.pem");
+
+    let empty = tempfile::tempdir().unwrap();
+    assert_names(&load_pki(empty.path(), SEED).unwrap_err(), "root.oer");
+
+    let pki = Pki::from_seed(SEED);
+    let bad = vec![("../escape".to_owned(), pki.issue(Role::Rsu, 0))];
+    let error = write_pki(empty.path(), &pki, &bad).unwrap_err();
+    assert!(matches!(error, PkiFileError::BadName { .. }), "{error}");
+    assert!(std::fs::read_dir(empty.path()).unwrap().next().is_none());
+}
