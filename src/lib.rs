@@ -5,7 +5,9 @@
 //! binary and these modules.
 
 pub mod cli_codec;
+pub mod cli_dot2;
 pub mod cli_link;
+pub mod cli_pki;
 pub mod figures;
 pub mod plot;
 pub mod render;

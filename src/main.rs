@@ -29,6 +29,8 @@ enum Command {
     Sweep(v2x::sweep::SweepArgs),
     /// Figures of a sweep's results (line plots with 95 % CIs, heatmaps).
     Plot(v2x::plot::PlotArgs),
+    /// The emulated IEEE 1609.2 PKI on disk (`v2x pki init`, `v2x pki show`).
+    Pki(v2x::cli_pki::PkiArgs),
 }
 
 fn main() -> ExitCode {
@@ -42,6 +44,7 @@ fn main() -> ExitCode {
         Command::Link(args) => v2x::cli_link::link_cmd(args),
         Command::Sweep(args) => v2x::sweep::execute(args).map(|()| ExitCode::SUCCESS),
         Command::Plot(args) => v2x::plot::execute(args).map(|()| ExitCode::SUCCESS),
+        Command::Pki(args) => v2x::cli_pki::pki_cmd(args),
     };
     match result {
         Ok(code) => code,
