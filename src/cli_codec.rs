@@ -5,7 +5,11 @@
 //! object per frame: the domain view in SI units (`--format json`) or X.697
 //! JER (`--format jer`). A line that fails prints
 //! `{"error": "...", "kind": "...", "line": N}`; the other lines are still
-//! decoded and the command exits 1 at the end. Encode is the inverse.
+//! decoded and the command exits 1 at the end. A signed 1609.2 SPDU also
+//! reports its signer, PSID and generation time, and with `--trust DIR`
+//! whether it verifies (see [`crate::cli_dot2`]); a signed SPDU whose
+//! payload is no J2735 MessageFrame still prints its 1609.2 fields, with the
+//! frame's error as `frame_error`. Encode is the inverse.
 
 use std::io::{self, BufRead, BufWriter, Read, Write};
 use std::path::PathBuf;
@@ -18,6 +22,8 @@ use serde_json::{json, Value};
 use v2x_codec::ieee1609dot2;
 use v2x_codec::wsmp::WsmRepr;
 use v2x_codec::{decode_frame, encode_frame, jer, Message, WireMessage};
+
+use crate::cli_dot2::{trust_verifier, Dot2Options};
 
 /// JSON flavour of decode output and encode input.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -55,6 +61,13 @@ pub struct DecodeArgs {
     /// Input encoding.
     #[arg(long, value_enum, default_value_t = InputKind::Auto)]
     pub input: InputKind,
+    /// Verify signed 1609.2 SPDUs against this PKI folder (root.oer, aa.oer
+    /// and any end-entity .oer, as `v2x pki init` or a run writes them).
+    #[arg(long)]
+    pub trust: Option<PathBuf>,
+    /// Verify at this Unix time (ms) instead of each SPDU's generationTime.
+    #[arg(long, requires = "trust")]
+    pub at_unix_ms: Option<u64>,
     /// Input file; `-` or absent reads standard input.
     pub file: Option<PathBuf>,
 }
@@ -197,49 +210,76 @@ struct Wrapping {
     security: v2x_codec::ieee1609dot2::Security,
 }
 
-fn unwrap(bytes: &[u8]) -> Result<(&[u8], Wrapping), LineError> {
+/// The MessageFrame, the wrapping, and the `Ieee1609Dot2Data` octets.
+fn unwrap(bytes: &[u8]) -> Result<(&[u8], Wrapping, &[u8]), LineError> {
     // WSMP's second octet is the TPID (0) or an element count; 1609.2's is
     // the content tag (0x80..).
     if bytes.get(1).is_some_and(|b| *b >= 0x80) {
         let content = ieee1609dot2::parse(bytes)?;
-        return Ok((
-            content.payload(),
-            Wrapping {
-                psid: None,
-                security: content.security(),
-            },
-        ));
+        let wrapping = Wrapping {
+            psid: None,
+            security: content.security(),
+        };
+        return Ok((content.payload(), wrapping, bytes));
     }
     let unwrapped = ieee1609dot2::unwrap_wsm(bytes)?;
-    Ok((
-        unwrapped.content.payload(),
-        Wrapping {
-            psid: Some(unwrapped.wsmp.psid),
-            security: unwrapped.content.security(),
-        },
-    ))
+    let wsm = v2x_codec::wsmp::Wsm::new_checked(bytes)
+        .map_err(|e| LineError::new("wsmp", e.to_string()))?;
+    let start = wsm.header_len();
+    let dot2 = &bytes[start..start + unwrapped.wsmp.payload_len];
+    let wrapping = Wrapping {
+        psid: Some(unwrapped.wsmp.psid),
+        security: unwrapped.content.security(),
+    };
+    Ok((unwrapped.content.payload(), wrapping, dot2))
 }
 
-fn decode_bytes(bytes: &[u8], kind: InputKind, format: Format) -> Result<Value, LineError> {
-    let wrapped = matches!(kind, InputKind::Wsm | InputKind::Pcap)
-        || (kind == InputKind::Auto && looks_wrapped(bytes));
-    let (frame, wrapping) = if wrapped {
-        let (frame, w) = unwrap(bytes)?;
-        (frame, Some(w))
-    } else {
-        (bytes, None)
-    };
+fn decode_message(frame: &[u8], format: Format) -> Result<Value, LineError> {
     let wire = decode_frame(frame)?;
-    let mut out = match format {
+    Ok(match format {
         Format::Jer => jer::to_jer(&wire)?,
         Format::Json => serde_json::to_value(Message::from_wire(&wire)?)
             .map_err(|e| LineError::new("encode", e.to_string()))?,
+    })
+}
+
+fn decode_bytes(
+    bytes: &[u8],
+    kind: InputKind,
+    format: Format,
+    dot2: &mut Dot2Options,
+) -> Result<Value, LineError> {
+    let wrapped = matches!(kind, InputKind::Wsm | InputKind::Pcap)
+        || (kind == InputKind::Auto && looks_wrapped(bytes));
+    let (frame, wrapping, spdu) = if wrapped {
+        let (frame, w, spdu) = unwrap(bytes)?;
+        (frame, Some(w), Some(spdu))
+    } else {
+        (bytes, None, None)
+    };
+    let signed = spdu.filter(|_| {
+        wrapping.is_some_and(|w| w.security == ieee1609dot2::Security::SignedUnverified)
+    });
+    let signed_fields = signed.map(|spdu| dot2.signed_fields(spdu));
+    let mut out = match (decode_message(frame, format), &signed_fields) {
+        (Ok(value), _) => value,
+        // The 1609.2 part is reported whatever the payload is.
+        (Err(e), Some(_)) => json!({"frame_error": {"error": e.message, "kind": e.kind}}),
+        (Err(e), None) => return Err(e),
     };
     if let (Some(w), Some(obj)) = (wrapping, out.as_object_mut()) {
         if let Some(psid) = w.psid {
             obj.insert("psid".into(), json!(psid));
         }
         obj.insert("security".into(), json!(w.security));
+        for (key, value) in signed_fields.into_iter().flatten() {
+            if key == "psid" && obj.get("psid").is_some_and(|p| *p != value) {
+                // The WSMP header's PSID differs from the SPDU's.
+                let wsmp = obj.remove("psid").expect("present");
+                obj.insert("wsmp_psid".into(), wsmp);
+            }
+            obj.insert(key, value);
+        }
     }
     Ok(out)
 }
@@ -278,10 +318,22 @@ pub const MAX_LINE: usize = 1 << 20;
 
 /// Decodes `input` to JSON lines on `out` (the testable core of `v2x decode`).
 pub fn decode_stream(
+    input: impl BufRead,
+    out: &mut impl Write,
+    kind: InputKind,
+    format: Format,
+) -> anyhow::Result<Summary> {
+    decode_stream_with(input, out, kind, format, &mut Dot2Options::default())
+}
+
+/// [`decode_stream`], reporting (and, with a verifier, verifying) signed
+/// 1609.2 SPDUs as `dot2` says.
+pub fn decode_stream_with(
     mut input: impl BufRead,
     out: &mut impl Write,
     kind: InputKind,
     format: Format,
+    dot2: &mut Dot2Options,
 ) -> anyhow::Result<Summary> {
     let mut summary = Summary::default();
     if kind == InputKind::Pcap {
@@ -295,7 +347,7 @@ pub fn decode_stream(
                     let time_s = p.timestamp.as_secs_f64();
                     let wsm = v2x_link::pcap::wsm_from_radiotap(&p.data)
                         .map_err(|e| LineError::new("capture", e.to_string()))?;
-                    let mut value = decode_bytes(wsm, InputKind::Wsm, format)?;
+                    let mut value = decode_bytes(wsm, InputKind::Wsm, format, dot2)?;
                     if let Some(obj) = value.as_object_mut() {
                         obj.insert("time_s".into(), json!(time_s));
                     }
@@ -323,7 +375,7 @@ pub fn decode_stream(
                 format!("binary input longer than {MAX_LINE} octets"),
             ))
         } else {
-            decode_bytes(&bytes, kind, format)
+            decode_bytes(&bytes, kind, format, dot2)
         };
         record(&mut summary, out, result, 1)?;
         return Ok(summary);
@@ -351,7 +403,7 @@ pub fn decode_stream(
             Err(_) => Err(LineError::new("input", "line is not UTF-8 text")),
             Ok(text) if text.trim().is_empty() => continue,
             Ok(text) => {
-                text_to_bytes(text.trim(), kind).and_then(|b| decode_bytes(&b, kind, format))
+                text_to_bytes(text.trim(), kind).and_then(|b| decode_bytes(&b, kind, format, dot2))
             }
         };
         record(&mut summary, out, result, line_no)?;
@@ -361,10 +413,16 @@ pub fn decode_stream(
 
 /// `v2x decode`.
 pub fn decode_cmd(args: DecodeArgs) -> anyhow::Result<ExitCode> {
+    let mut dot2 = Dot2Options {
+        verifier: args.trust.as_deref().map(trust_verifier).transpose()?,
+        at_us: args
+            .at_unix_ms
+            .map(|ms| v2x_security::time::time64_from_unix_us(ms.saturating_mul(1_000))),
+    };
     let input = open_input(&args.file)?;
     let stdout = io::stdout();
     let mut out = BufWriter::new(stdout.lock());
-    let summary = decode_stream(input, &mut out, args.input, args.format)?;
+    let summary = decode_stream_with(input, &mut out, args.input, args.format, &mut dot2)?;
     out.flush()?;
     if summary.failed > 0 {
         eprintln!(

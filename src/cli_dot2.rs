@@ -1,7 +1,12 @@
-//! IEEE 1609.2 in the CLI's output: times as ISO-8601 UTC.
+//! What `v2x decode` reports about a signed IEEE 1609.2 SPDU: its signer,
+//! PSID and generation time, and, with `--trust DIR`, whether it verifies
+//! against that PKI folder.
 
-use serde_json::{json, Value};
+use std::path::Path;
+
+use serde_json::{json, Map, Value};
 use v2x_security::time::{EPOCH_UNIX_S, LEAP_SECONDS_SINCE_2004, SECOND_US};
+use v2x_security::{parse_signed, SignerRef, Verifier, VerifierConfig};
 
 /// ISO-8601 UTC (`2019-11-21T13:27:54.447061Z`, whole seconds without a
 /// fraction) of a 1609.2 Time64 (TAI µs since 2004). TAI to UTC takes the
@@ -38,6 +43,81 @@ fn civil_from_days(days: u64) -> (u64, u64, u64) {
 /// `{"time64_us": N, "utc": "..."}`.
 pub fn time64_json(time64_us: u64) -> Value {
     json!({"time64_us": time64_us, "utc": iso_utc(time64_us)})
+}
+
+/// A verifier from the PKI folder `dir` (`v2x decode --trust`): its root
+/// as the trust anchor, its authorization CA, and every end-entity
+/// certificate in it, so that digest signers resolve. No replay memory:
+/// decoding the same capture twice is not a replay.
+pub fn trust_verifier(dir: &Path) -> anyhow::Result<Verifier> {
+    let certificates = v2x_sim::pki_files::load_certificates(dir)?;
+    let config = VerifierConfig {
+        replay_capacity: 0,
+        ..VerifierConfig::default()
+    };
+    Ok(certificates.verifier(config)?)
+}
+
+/// How `v2x decode` treats signed SPDUs: report them, and verify them when
+/// given a verifier.
+#[derive(Debug, Default)]
+pub struct Dot2Options {
+    /// Verifies every signed SPDU when present (`--trust`).
+    pub verifier: Option<Verifier>,
+    /// The receiver's time, Time64 µs (`--at-unix-ms`); each SPDU's own
+    /// generationTime when absent, so a capture verifies whenever it is
+    /// decoded.
+    pub at_us: Option<u64>,
+}
+
+impl Dot2Options {
+    /// The 1609.2 fields of the signed SPDU `spdu`: `signer` (`{"digest":
+    /// hex}` or `{"certificate": HashedId8 hex}`), `psid`,
+    /// `generation_time`; with a verifier `verified` and, when false,
+    /// `verify_error` (the refusal's name) and `verify_detail`. An SPDU
+    /// outside the profile the verifier reads gets `dot2_error` instead of
+    /// the signer fields.
+    pub fn signed_fields(&mut self, spdu: &[u8]) -> Map<String, Value> {
+        let mut out = Map::new();
+        let mut generation_time = None;
+        match parse_signed(spdu) {
+            Ok(parsed) => {
+                let signer = match &parsed.signer {
+                    SignerRef::Digest(id) => json!({"digest": hex::encode(id)}),
+                    SignerRef::Certificate { bytes, .. } => {
+                        json!({"certificate": hex::encode(v2x_security::hashed_id8(bytes))})
+                    }
+                };
+                out.insert("signer".into(), signer);
+                let psid = &parsed.header.psid.0;
+                let psid =
+                    u64::try_from(psid).map_or_else(|_| json!(psid.to_string()), |p| json!(p));
+                out.insert("psid".into(), psid);
+                generation_time = parsed.header.generation_time.as_ref().map(|t| t.0);
+                out.insert(
+                    "generation_time".into(),
+                    generation_time.map_or(Value::Null, time64_json),
+                );
+            }
+            Err(e) => {
+                out.insert("dot2_error".into(), json!(e.to_string()));
+            }
+        }
+        if let Some(verifier) = self.verifier.as_mut() {
+            let now = self.at_us.or(generation_time).unwrap_or(0);
+            match verifier.verify(spdu, now) {
+                Ok(_) => {
+                    out.insert("verified".into(), json!(true));
+                }
+                Err(e) => {
+                    out.insert("verified".into(), json!(false));
+                    out.insert("verify_error".into(), json!(e.name()));
+                    out.insert("verify_detail".into(), json!(e.to_string()));
+                }
+            }
+        }
+        out
+    }
 }
 
 #[cfg(test)]
