@@ -191,12 +191,16 @@ fn write_atomic(path: &Path, bytes: &[u8], secret: bool) -> Result<(), PkiFileEr
     }
     #[cfg(not(unix))]
     let _ = secret;
-    let mut file = options.open(&tmp).map_err(io)?;
-    file.write_all(bytes)
-        .and_then(|()| file.sync_all())
-        .map_err(io)?;
-    drop(file);
-    std::fs::rename(&tmp, path).map_err(io)
+    let written = options.open(&tmp).and_then(|mut file| {
+        file.write_all(bytes)?;
+        file.sync_all()
+    });
+    let result = written.and_then(|()| std::fs::rename(&tmp, path));
+    if result.is_err() {
+        // Best effort: a failed write leaves no temporary file behind.
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result.map_err(io)
 }
 
 fn write_folder(
