@@ -12,6 +12,9 @@
 //!   scenario's `[security]` table.
 //! - [`report`]: `metrics.json`, the one serde type `v2x run`, `v2x sweep`
 //!   and `obu-agent` all write.
+//! - [`pki_files`]: the emulated PKI as a folder of COER certificates and
+//!   PEM keys, written and read back with typed errors (`v2x pki init`,
+//!   `v2x decode --trust`).
 //!
 //! Deterministic: nodes are stepped in a fixed order and every random draw
 //! is seeded from the scenario, so the same scenario and seed give the same
@@ -21,6 +24,7 @@ pub mod attacker;
 #[doc(hidden)]
 pub mod fuzzing;
 pub mod keys;
+pub mod pki_files;
 pub mod report;
 pub mod run;
 pub mod world;
