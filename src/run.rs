@@ -7,7 +7,8 @@
 //!
 //! Writes, under the output folder (default `out/<scenario name>/`):
 //! `<profile>/trajectory.csv`, `<profile>/metrics.json` (with a `messages` section when
-//! the link is emulated), `<profile>/pcap/<node>.pcap`, the resolved scenario, and for
+//! the link is emulated), `<profile>/pcap/<node>.pcap`, the resolved scenario, the
+//! certificates of a signed run in `pki/` (`root.oer`, `aa.oer`, one per node), and for
 //! `--profile all` the figures `figure-distance.{png,svg}` and `figure-time.{png,svg}`.
 //! Prints a table of the metrics and what each run's OBU received and dropped.
 
@@ -62,6 +63,20 @@ pub fn run_profiles(scenario: &Scenario, profiles: &[Profile]) -> anyhow::Result
         .collect()
 }
 
+/// Writes the certificates a signed emulated run used to `dir` (`root.oer`
+/// first, no private keys), so captures can be verified afterwards with
+/// `v2x decode --trust DIR`.
+fn write_pki(scenario: &Scenario, dir: &Path) -> anyhow::Result<()> {
+    if scenario.link.model == v2x_scenario::LinkModel::Ideal
+        || scenario.security.mode == v2x_scenario::SecurityMode::Unsecured
+    {
+        return Ok(());
+    }
+    let keys = v2x_sim::Keys::from_scenario(scenario)?;
+    v2x_sim::pki_files::write_certificates(dir, keys.pki(), &keys.used(scenario))?;
+    Ok(())
+}
+
 /// Runs a scenario and writes its outputs.
 pub fn execute(args: RunArgs) -> anyhow::Result<()> {
     let scenario = Scenario::load(&args.scenario, &args.set)?;
@@ -84,6 +99,7 @@ pub fn execute(args: RunArgs) -> anyhow::Result<()> {
         toml::to_string(&scenario).context("cannot serialise the scenario")?,
     )?;
     let runs = run_profiles(&scenario, &profiles)?;
+    write_pki(&scenario, &out.join("pki"))?;
     for run in &runs {
         let dir = out.join(run.profile.name());
         std::fs::create_dir_all(&dir)?;

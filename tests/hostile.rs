@@ -72,18 +72,27 @@ struct Flooded {
 
 /// rsu + uav + obu on quick.toml, with `flood --target <target>` for
 /// [`FLOOD_S`] wall seconds from the start, at [`SCALE`].
+/// The processes run unsecured (`security.mode=unsecured`), so that every
+/// frame reaches the plausibility checks; the flood sends every kind but
+/// the live copies (`altered`, `replay_live`), which only signatures stop
+/// (`signed_agent_refuses_altered_and_replayed_live_frames`).
 fn flooded_run(dir: &Path, target: &str) -> Flooded {
     flooded_run_with(
         dir,
         target,
         &Plan {
-            kinds: None,
+            kinds: Some(UNSECURED_KINDS),
             rate: None,
             flood_s: FLOOD_S,
             scale: SCALE,
+            sets: &["security.mode=unsecured"],
         },
     )
 }
+
+/// Every flood kind but the live copies.
+const UNSECURED_KINDS: &str = "random,truncated,bitflip,bad_magic,bad_version,unknown_id,\
+    boq_behind_foq,over_speed,far_away,replay,empty,max_size,distinct_ids";
 
 /// How a flooded run is flooded.
 struct Plan<'a> {
@@ -95,6 +104,8 @@ struct Plan<'a> {
     flood_s: f64,
     /// Time scale of the run.
     scale: f64,
+    /// Scenario overrides for every process.
+    sets: &'a [&'a str],
 }
 
 /// As [`flooded_run`], flooded as `plan` says.
@@ -104,6 +115,7 @@ fn flooded_run_with(dir: &Path, target: &str, plan: &Plan<'_>) -> Flooded {
         rate,
         flood_s,
         scale,
+        sets,
     } = *plan;
     let start_at = SystemTime::now()
         .duration_since(UNIX_EPOCH)
@@ -116,6 +128,7 @@ fn flooded_run_with(dir: &Path, target: &str, plan: &Plan<'_>) -> Flooded {
         cmd.current_dir(root())
             .args(extra)
             .args(["--scenario", "scenarios/quick.toml"])
+            .args(sets.iter().flat_map(|s| ["--set", s]))
             .args(["--time-scale", &scale.to_string()])
             .args(["--start-at", &start_at.to_string()])
             .arg("--out")
@@ -418,6 +431,81 @@ fn rsu_emulator_under_a_bsm_flood_keeps_broadcasting() {
     });
 }
 
+/// Signed (the default): while the three processes run, the flood sends
+/// the latest genuine frame it heard again at once, with bits of its
+/// MessageFrame flipped (`altered`, as sender 9003) or unchanged
+/// (`replay_live`, 9004), old frames again (`replay`) and unsigned
+/// forgeries. Not one is accepted, each is refused for its
+/// 1609.2 reason, and the car meets the queue.
+#[test]
+fn signed_agent_refuses_altered_and_replayed_live_frames() {
+    in_netns(
+        "signed_agent_refuses_altered_and_replayed_live_frames",
+        || {
+            let dir = tempfile::tempdir().unwrap();
+            let plan = Plan {
+                // Not `bitflip`: it also corrupts link headers, so that a genuine
+                // signed frame arrives under a made-up sender id and is (rightly)
+                // accepted; the unsecured flood covers it.
+                kinds: Some("altered,replay_live,replay,boq_behind_foq,random"),
+                rate: None,
+                flood_s: FLOOD_S,
+                scale: SCALE,
+                sets: &[],
+            };
+            let run = flooded_run_with(dir.path(), "obu", &plan);
+            let (m, logs) = (&run.obu, &run.logs);
+            let node_dropped = &m["messages"]["dropped"];
+            println!(
+            "FLOOD signed: sent {} datagrams ({}/s), altered {}, replay_live {}; agent dropped {}; \
+             verify {}; tick lateness p99 {} ms; speed at BOQ {}",
+            flood_count(&run.flood, "total"),
+            flood_count(&run.flood, "rate_per_s"),
+            flood_count(&run.flood, "altered"),
+            flood_count(&run.flood, "replay_live"),
+            node_dropped,
+            m["messages"]["verify"],
+            m["runtime"]["tick_lateness_ms_p99"],
+            m["speed_at_boq_mps"],
+        );
+            for kind in ["altered", "replay_live", "replay"] {
+                assert!(flood_count(&run.flood, kind) > 100, "{kind}: {}", run.flood);
+            }
+            assert_accounted(m);
+            for reason in [
+                "spdu_crypto_verification_failure",
+                "spdu_relevance_replayed_spdu",
+                "spdu_parsing_not_signed",
+            ] {
+                assert!(
+                    dropped(node_dropped, reason) > 0,
+                    "agent drop {reason}: {node_dropped:#}"
+                );
+            }
+            // Nothing from any transmitter but the RSU and the UAV was accepted.
+            let senders = m["messages"]["senders"].as_object().unwrap();
+            for (id, s) in senders {
+                if id != "1" && id != "2" {
+                    assert_eq!(u(&s["accepted"]), 0, "sender {id}: {s:#}");
+                }
+            }
+            // What was accepted verified, and no more than the RSU sent.
+            let accepted = u(&m["messages"]["accepted"]);
+            assert_eq!(accepted, u(&m["messages"]["verify"]["verified"]));
+            let rsu = &run.rsu["stats"];
+            let rsu_sent = u(&rsu["queue_warnings_sent"]) + u(&rsu["speed_harmonizations_sent"]);
+            let from_rsu = u(&senders["1"]["accepted"]);
+            assert!(
+                from_rsu > 50 && from_rsu <= rsu_sent,
+                "{from_rsu} of {rsu_sent}\n{logs}"
+            );
+            assert!(u(&senders["2"]["accepted"]) > 50, "{:#}", senders["2"]);
+            let v = m["speed_at_boq_mps"].as_f64().expect("reached the BOQ");
+            assert!((v - 5.0).abs() < 1.0, "speed at the BOQ {v} m/s\n{logs}");
+        },
+    );
+}
+
 // In-process property tests: the `link_frame` and `obu_datagram` fuzz
 // targets' properties on the stable toolchain, seeded.
 
@@ -438,6 +526,7 @@ fn made_up_sender_ids_keep_the_state_bounded() {
             rate: Some(5_000),
             flood_s: 20.0,
             scale: 4.0,
+            sets: &[],
         };
         let run = flooded_run_with(dir.path(), "obu", &plan);
         let (m, logs) = (&run.obu, &run.logs);

@@ -276,6 +276,8 @@ fn grid_errors_are_reported_before_any_run() {
 /// radio range equal to the activation range (500 m), activation waits for the
 /// first frame that gets through, and a long burst makes it wait for tens of
 /// metres or more; independent losses let a frame through within a few frames.
+/// Unsecured: signed, the first frame that counts is the first *certificate*
+/// frame (one in ten), which the loss process delays in both cases.
 #[test]
 fn long_loss_bursts_lower_the_activation_distance() {
     let grid = r#"
@@ -283,6 +285,7 @@ seeds = 8
 [axes]
 "dsh.profile" = ["single-sigmoid"]
 "link.range_m" = [500.0]
+"security.mode" = ["unsecured"]
 [[cases.loss]]
 label = "bernoulli"
 set = { "link.loss" = 0.8 }
@@ -310,11 +313,14 @@ set = { "link.gilbert" = { p_good_bad = 0.02, p_bad_good = 0.005, loss_good = 0.
 /// A queue growing at 5 m/s, reports 2 s old on delivery (validity raised to
 /// 5 s so they stay valid): without delay compensation Single-Sigmoid aims at
 /// a BOQ that has since moved towards the car and meets the real one too fast.
+/// The receivers' 1609.2 window is widened to match (by default it refuses
+/// SPDUs generated more than 2 s ago).
 #[test]
 fn delay_compensation_lowers_the_speed_excess_at_the_boq() {
     let grid = r#"
 seeds = 2
 [axes]
+"security.max_age_ms" = [10000]
 "dsh.profile" = ["single-sigmoid"]
 "link.latency_ms" = [2000.0]
 "queue.growth_mps" = [5.0]

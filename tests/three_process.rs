@@ -115,6 +115,60 @@ fn tshark_protocols(pcap: &Path) -> Vec<String> {
         .collect()
 }
 
+/// Per frame: the 1609.2 content choice path, signer choice, digest and
+/// signature s, as tshark's ieee1609dot2 dissector reads them.
+fn tshark_signed(pcap: &Path) -> Vec<[String; 4]> {
+    let out = Command::new("tshark")
+        .arg("-r")
+        .arg(pcap)
+        .args(["-T", "fields", "-E", "separator=|"])
+        .args(["-e", "ieee1609dot2.content", "-e", "ieee1609dot2.signer"])
+        .args(["-e", "ieee1609dot2.digest", "-e", "ieee1609dot2.sSig"])
+        .output()
+        .expect("tshark must be installed (.ci/run installs it)");
+    assert!(out.status.success());
+    String::from_utf8(out.stdout)
+        .unwrap()
+        .lines()
+        .map(|l| {
+            let mut f = l.split('|').map(str::to_owned);
+            std::array::from_fn(|_| f.next().unwrap_or_default())
+        })
+        .collect()
+}
+
+/// Every frame of `pcap` is signedData with embedded unsecured data, its
+/// signer a digest (8 octets) or a certificate, with a P-256 signature;
+/// the certificate form is the rarer (J2945/1: once a second).
+fn assert_signed(pcap: &Path) {
+    let rows = tshark_signed(pcap);
+    let (mut certificate, mut digest) = (0, 0);
+    for [content, signer, id, s] in &rows {
+        assert_eq!(content, "1,0", "{}: not signedData", pcap.display());
+        match signer.as_str() {
+            "0" => {
+                digest += 1;
+                assert_eq!(id.len(), 16, "{}: digest {id}", pcap.display());
+            }
+            "1" => certificate += 1,
+            other => panic!("{}: signer {other}", pcap.display()),
+        }
+        // Our frames carry one signature; a certificate adds its issuer's.
+        let last = s.rsplit(',').next().unwrap();
+        assert_eq!(last.len(), 64, "{}: sSig {s}", pcap.display());
+    }
+    assert!(
+        certificate >= 1,
+        "{}: no certificate signer",
+        pcap.display()
+    );
+    assert!(
+        digest > certificate,
+        "{}: {digest} digests, {certificate} certificates",
+        pcap.display()
+    );
+}
+
 #[test]
 fn three_processes_on_a_lossy_link_meet_the_queue() {
     in_netns("three_processes_on_a_lossy_link_meet_the_queue", || {
@@ -159,7 +213,22 @@ fn three_processes_on_a_lossy_link_meet_the_queue() {
                     pcap.display()
                 );
             }
+            assert_signed(pcap);
         }
+        // Signed by default, and everything the agent used verified.
+        let v = &m["messages"]["verify"];
+        let verified = v["verified"].as_u64().unwrap_or(0);
+        assert!(verified > 200, "verify counters: {v:#}");
+        assert_eq!(
+            m["messages"]["accepted"].as_u64(),
+            Some(verified),
+            "accepted but not verified: {m:#}"
+        );
+        let dropped = &m["messages"]["dropped"];
+        assert!(
+            dropped.get("spdu_crypto_verification_failure").is_none(),
+            "{dropped:#}"
+        );
     });
 }
 

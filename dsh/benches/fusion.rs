@@ -16,6 +16,7 @@ fn run(senders: u32) -> (f64, usize) {
         for q in 0..8u32 {
             p.handle_report(QueueReport {
                 source: 1_000 + k,
+                principal: u64::from(1_000 + k),
                 queue_id: q,
                 generated_s: t,
                 validity_s: 3600.0,

@@ -31,7 +31,8 @@ pub struct DshParams {
     /// report's generation time and growth rate, and aim where the car will meet it.
     pub delay_compensation: bool,
     /// Reports about one queue generated within this window (s) of the freshest one are
-    /// considered equally fresh; among them the most upstream BOQ (the cautious one) wins.
+    /// considered equally fresh; among them the BOQ that the most independent sources
+    /// agree on wins, and on a tie the most upstream one (the cautious one).
     pub fusion_window_s: f64,
     /// A report's validity is cut to this (s), whatever its sender claims: 60.
     pub max_validity_s: f64,
@@ -60,6 +61,11 @@ impl Default for DshParams {
 pub struct QueueReport {
     /// Sender id.
     pub source: u32,
+    /// Who vouches for it, for counting independent sources: the signer's
+    /// certificate (its HashedId8 as a number) when the report was signed
+    /// and verified, else the sender id. Reports of one principal count as
+    /// one source in fusion however many sender ids carry them.
+    pub principal: u64,
     /// The sender's queue id (reports about the same queue share it).
     pub queue_id: u32,
     /// When the information was generated (s, scenario time).
@@ -254,12 +260,18 @@ impl Planner {
     /// Fuses the valid reports into the queue nearest ahead of `d` (or containing it).
     ///
     /// Per queue: the reports generated within `fusion_window_s` of the freshest one are
-    /// candidates, and the one whose BOQ (extrapolated to now when compensating) lies
-    /// furthest upstream wins. The nearest such queue whose FOQ is still ahead is returned.
+    /// candidates. Candidates whose BOQs (extrapolated to now when compensating) lie
+    /// within `replan_position_m` of each other, in a chain, agree; the group of agreeing
+    /// candidates with the most distinct principals (independent sources) wins, on a tie
+    /// the most upstream group, and within it the report whose BOQ lies furthest
+    /// upstream. So one source that contradicts two agreeing ones is outvoted, and
+    /// between one source and another the cautious BOQ wins. The nearest such queue
+    /// whose FOQ is still ahead is returned.
     ///
-    /// Linear in the reports held: one pass finds each queue's freshest report, a
-    /// second its cautious candidate; queues are visited in order of first appearance,
-    /// and ties keep the first report, so the result does not depend on hashing.
+    /// O(n log n) in the reports held: one pass finds each queue's freshest report, a
+    /// sort orders the candidates by queue and BOQ, one sweep groups them; queues are
+    /// visited in order of first appearance and ties keep the first group, so the
+    /// result does not depend on hashing.
     pub fn fuse(&self, now_s: f64, d: f64, v: f64) -> Option<FusedQueue> {
         let comp = self.params.delay_compensation;
         let valid = || self.reports.iter().filter(move |r| r.valid_at(now_s));
@@ -275,9 +287,11 @@ impl Planner {
             });
             queues[i].1 = queues[i].1.max(r.generated_s);
         }
+        // (queue slot, BOQ now, growth, report) of every fresh candidate.
+        let mut candidates: Vec<(usize, f64, f64, &QueueReport)> = Vec::new();
         for r in valid() {
-            let q = &mut queues[slot[&r.queue_id]];
-            if r.generated_s < q.1 - self.params.fusion_window_s {
+            let i = slot[&r.queue_id];
+            if r.generated_s < queues[i].1 - self.params.fusion_window_s {
                 continue;
             }
             let w = r.growth_mps.unwrap_or(0.0);
@@ -286,10 +300,33 @@ impl Planner {
             } else {
                 r.back_m
             };
-            let back_now = back_now.min(r.front_m);
-            if q.2.is_none_or(|(_, b, _)| back_now < b) {
-                q.2 = Some((r, back_now, w));
+            candidates.push((i, back_now.min(r.front_m), w, r));
+        }
+        candidates.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)));
+        let agree_m = self.params.replan_position_m;
+        let mut best_support = vec![0usize; queues.len()];
+        let mut principals: Vec<u64> = Vec::new();
+        let mut start = 0;
+        while start < candidates.len() {
+            let (i, first_back, w, r) = candidates[start];
+            let mut end = start + 1;
+            while end < candidates.len()
+                && candidates[end].0 == i
+                && candidates[end].1 - candidates[end - 1].1 <= agree_m
+            {
+                end += 1;
             }
+            principals.clear();
+            principals.extend(candidates[start..end].iter().map(|c| c.3.principal));
+            principals.sort_unstable();
+            principals.dedup();
+            // Strictly more support replaces: on a tie the upstream group
+            // (sorted first) stays.
+            if principals.len() > best_support[i] {
+                best_support[i] = principals.len();
+                queues[i].2 = Some((r, first_back, w));
+            }
+            start = end;
         }
         let mut best: Option<FusedQueue> = None;
         for (_, _, chosen) in queues {
@@ -444,6 +481,7 @@ mod tests {
     fn report(source: u32, generated_s: f64, back_m: f64) -> QueueReport {
         QueueReport {
             source,
+            principal: u64::from(source),
             queue_id: 1,
             generated_s,
             validity_s: 2.0,
@@ -559,6 +597,7 @@ mod tests {
         for k in 0..10_000u32 {
             p.handle_report(QueueReport {
                 source: 1_000 + k,
+                principal: u64::from(1_000 + k),
                 queue_id: 1,
                 generated_s: f64::from(k) * 1e-3,
                 validity_s: 3600.0,
@@ -575,5 +614,26 @@ mod tests {
         // Clamped to max_validity_s (60 s): gone a minute later, whatever
         // the senders claimed.
         assert!(p.fuse(10.0 + 61.0, 0.0, 25.0).is_none());
+    }
+
+    #[test]
+    fn fusion_counts_independent_sources_and_is_cautious_on_a_tie() {
+        let mut p = Planner::new(Profile::SingleSigmoid, DshParams::default(), 25.0);
+        // One source says 4700 m, another 5200 m: a tie, the upstream BOQ.
+        p.handle_report(report(9, 0.0, 4700.0));
+        p.handle_report(report(1, 0.0, 5200.0));
+        assert_eq!(p.fuse(0.5, 0.0, 25.0).unwrap().back_now_m, 4700.0);
+        // A second source agrees with 5200 m (within 25 m): two outvote one.
+        p.handle_report(report(2, 0.0, 5210.0));
+        let fused = p.fuse(0.5, 0.0, 25.0).unwrap();
+        assert_eq!((fused.back_now_m, fused.source), (5200.0, 1));
+        // The same principal under a second sender id counts once.
+        let mut relay = report(3, 0.0, 4710.0);
+        relay.principal = 9;
+        p.handle_report(relay);
+        assert_eq!(p.fuse(0.5, 0.0, 25.0).unwrap().back_now_m, 5200.0);
+        // A second genuine principal for 4700 m makes it 2:2, upstream wins.
+        p.handle_report(report(4, 0.0, 4690.0));
+        assert_eq!(p.fuse(0.5, 0.0, 25.0).unwrap().back_now_m, 4690.0);
     }
 }

@@ -258,6 +258,7 @@ pub fn simulate(cfg: &SimConfig) -> SimResult {
             let t_gen = t - cfg.info.age_s;
             ego.handle_report(QueueReport {
                 source: 1,
+                principal: 1,
                 queue_id: 1,
                 generated_s: t_gen,
                 validity_s: cfg.info.validity_s,

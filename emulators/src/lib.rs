@@ -43,6 +43,11 @@ pub struct CommonArgs {
     /// run so that they agree on scenario time. Default: now.
     #[arg(long, value_name = "UNIX_MS")]
     pub start_at: Option<u64>,
+    /// A PKI folder (`v2x pki init`) to sign and verify with; overrides the
+    /// scenario's `security.pki`. Default: the scenario's, or a PKI derived
+    /// from `run.seed` (the same in every process of a run).
+    #[arg(long, value_name = "DIR")]
+    pub pki: Option<PathBuf>,
 }
 
 impl CommonArgs {
@@ -55,6 +60,14 @@ impl CommonArgs {
             anyhow::bail!("link.model: {}", v2x_link::model::IDEAL_HAS_NO_RADIO);
         }
         Ok(scenario)
+    }
+
+    /// The scenario's 1609.2 credentials and trust, from `--pki` when given.
+    pub fn keys(&self, scenario: &Scenario) -> anyhow::Result<v2x_sim::Keys> {
+        Ok(match &self.pki {
+            Some(dir) => v2x_sim::Keys::from_folder(scenario, dir)?,
+            None => v2x_sim::Keys::from_scenario(scenario)?,
+        })
     }
 
     /// The transport configuration.

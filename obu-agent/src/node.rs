@@ -194,7 +194,15 @@ impl ObuNode {
         GeoPos::new(p.lat, p.lon)
     }
 
-    fn accept(&mut self, now: Instant, sender: u32, message: &Message) -> Result<(), DropReason> {
+    /// Checks and uses `message` from `sender`, vouched for by `principal`
+    /// (the signer certificate's HashedId8 as a number, else the sender id).
+    fn accept(
+        &mut self,
+        now: Instant,
+        sender: u32,
+        principal: u64,
+        message: &Message,
+    ) -> Result<(), DropReason> {
         let (header, queues) = match message {
             Message::QueueWarning(q) => (&q.header, Some(&q.queues)),
             Message::SpeedHarmonization(s) => (&s.header, None),
@@ -219,6 +227,7 @@ impl ObuNode {
                         .min(self.scenario_s(now));
                 queue_reports(
                     &self.p.road,
+                    principal,
                     sender,
                     generated_s,
                     f64::from(header.validity_s),
@@ -312,6 +321,7 @@ impl Node for ObuNode {
         };
         let mut kind = None;
         let outcome = result.and_then(|r| {
+            let principal = r.signer.map_or(u64::from(sender), u64::from_be_bytes);
             // A TIM that is a queue advisory is its queue report, and goes
             // through the same checks and fusion as a QueueWarning.
             let message = match r.message {
@@ -326,7 +336,7 @@ impl Node for ObuNode {
                 Message::BasicSafetyMessage(_) => Some("vehicle_obu"),
                 Message::TravelerInformation(_) => None,
             };
-            self.accept(now, sender, &message)
+            self.accept(now, sender, principal, &message)
         });
         let s = self.stats.sender(sender, outcome.is_ok());
         if let Some(k) = kind {

@@ -73,11 +73,13 @@ fn off_road_m(road: &Road, p: &v2x_codec::domain::Position) -> f64 {
     GeoPos::new(on_road.lat, on_road.lon).distance_m(&GeoPos::new(p.lat_deg, p.lon_deg))
 }
 
-/// The queues of a message from `source` as DSH reports on the along-road
-/// axis, each checked against `road`; `generated_s` is the generation time
-/// in scenario seconds.
+/// The queues of a message from `source`, vouched for by `principal`
+/// ([`QueueReport::principal`]), as DSH reports on the along-road axis,
+/// each checked against `road`; `generated_s` is the generation time in
+/// scenario seconds.
 pub(crate) fn queue_reports(
     road: &Road,
+    principal: u64,
     source: u32,
     generated_s: f64,
     validity_s: f64,
@@ -103,6 +105,7 @@ pub(crate) fn queue_reports(
         }
         reports.push(QueueReport {
             source,
+            principal,
             queue_id: u32::from(q.queue_id),
             generated_s,
             validity_s,

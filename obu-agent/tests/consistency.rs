@@ -1,5 +1,6 @@
 //! Temporal consistency: one corrupted or forged QueueWarning must not move
-//! the car's plan; a change its sender repeats is taken.
+//! the car's plan; a change is taken when an independent sender confirms it
+//! or its own sender keeps saying it for a second, not when it is repeated.
 
 use std::path::Path;
 
@@ -84,15 +85,45 @@ fn a_lone_jump_is_held_and_a_repeated_one_taken() {
         "{}",
         s.summary()
     );
-    // A move the sender repeats is real: the second report confirms it.
+    // A move the sender merely repeats is still held...
     deliver(&mut obu, at(500), &warning(&sc, 1, 5, at(497), 650.0));
     deliver(&mut obu, at(600), &warning(&sc, 1, 6, at(597), 651.0));
+    let s = obu.message_stats();
+    assert_eq!(s.accepted, 3, "{}", s.summary());
+    // ... until it has said so for a second (a consistent history).
+    for (cnt, ms) in (7..).zip((700..=1400).step_by(100)) {
+        let tx = warning(&sc, 1, cnt, at(ms + 97), 650.0);
+        deliver(&mut obu, at(ms + 100), &tx);
+    }
     let s = obu.message_stats();
     assert_eq!(s.accepted, 4, "{}", s.summary());
     assert_eq!(
         s.dropped.by_name("implausible_unconfirmed"),
-        3,
+        2 + 9,
         "{}",
         s.summary()
     );
+}
+
+#[test]
+fn an_independent_sender_confirms_at_once() {
+    let sc = scenario();
+    let epoch = Instant::from_millis(sc.run.start_unix_ms);
+    let mut obu = ObuNode::new(ObuParams::from_scenario(
+        &sc,
+        Profile::SingleSigmoid,
+        EGO_ID,
+        epoch,
+    ));
+    let at = |ms: u64| epoch + std::time::Duration::from_millis(ms);
+    deliver(&mut obu, at(100), &warning(&sc, 1, 1, at(97), 700.0));
+    // Sender 1 moves the BOQ 100 m: held.
+    deliver(&mut obu, at(200), &warning(&sc, 1, 2, at(197), 600.0));
+    assert_eq!(obu.message_stats().accepted, 1);
+    // Sender 2, never heard before, says the same: it confirms 1's report.
+    deliver(&mut obu, at(210), &warning(&sc, 2, 1, at(207), 605.0));
+    deliver(&mut obu, at(300), &warning(&sc, 1, 3, at(297), 601.0));
+    let s = obu.message_stats();
+    assert_eq!(s.accepted, 3, "{}", s.summary());
+    assert_eq!(s.dropped.by_name("implausible_unconfirmed"), 1);
 }

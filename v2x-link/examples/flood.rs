@@ -15,6 +15,9 @@
 //! | `over_speed`    | a fresh QueueWarning with a queue at 60 m/s                   |
 //! | `far_away`      | a fresh QueueWarning with every position 100 km north         |
 //! | `replay`        | a learnt frame sent again unchanged, seconds later            |
+//! | `altered`       | the latest frame heard, 1..8 bits of its MessageFrame flipped |
+//! |                 | (its 1609.2 signature left as it was), sent at once as 9003   |
+//! | `replay_live`   | the latest frame heard, unchanged, sent at once as 9004       |
 //! | `empty`         | a datagram of 0 octets                                        |
 //! | `max_size`      | a datagram of 65,507 octets (a link header and garbage)       |
 //! | `distinct_ids`  | a bare 40-octet link header under a new sender id each time   |
@@ -233,7 +236,7 @@ fn garbage_bsm(rng: &mut ChaCha8Rng, message: &Message) -> Option<Message> {
     Some(Message::BasicSafetyMessage(b))
 }
 
-const KINDS: [&str; 13] = [
+const KINDS: [&str; 15] = [
     "random",
     "truncated",
     "bitflip",
@@ -247,6 +250,8 @@ const KINDS: [&str; 13] = [
     "empty",
     "max_size",
     "distinct_ids",
+    "altered",
+    "replay_live",
 ];
 
 /// Sender ids of `distinct_ids` start here (above every other id used).
@@ -327,6 +332,31 @@ impl Flood {
                 Some(wrap(&fresh_meta(meta, FLOOD_ID, self.seq, now), &frame))
             }
             "replay" => pick(rng, &self.learnt.old).cloned(),
+            "altered" | "replay_live" => {
+                let f = self.learnt.frames.back()?;
+                let link = LinkFrame::new_checked(&f[..]).ok()?;
+                let mut w = link.payload().to_vec();
+                let sender = if kind == "altered" {
+                    // Flip bits of the MessageFrame only: what a forger who
+                    // wants the content believed changes.
+                    let unwrapped = ieee1609dot2::unwrap_wsm(link.payload()).ok()?;
+                    let frame = unwrapped.content.payload();
+                    let start = frame.as_ptr() as usize - link.payload().as_ptr() as usize;
+                    for _ in 0..rng.gen_range(1..=8) {
+                        let bit = rng.gen_range(0..frame.len() * 8);
+                        w[start + bit / 8] ^= 0x80 >> (bit % 8);
+                    }
+                    FLOOD_ID + 3
+                } else {
+                    FLOOD_ID + 4
+                };
+                let mut out = Vec::new();
+                LinkFrameRepr {
+                    meta: fresh_meta(&link.meta(), sender, self.seq, now),
+                }
+                .emit(&w, &mut out);
+                Some(out)
+            }
             "distinct_ids" => {
                 let f = pick(rng, &self.learnt.frames)?;
                 let meta = LinkFrame::new_checked(&f[..]).ok()?.meta();

@@ -226,6 +226,8 @@ pub struct Received {
     pub psid: u32,
     /// How it was secured.
     pub security: Security,
+    /// The HashedId8 of the certificate that signed it, when verified.
+    pub signer: Option<[u8; 8]>,
     /// The message.
     pub message: Message,
 }
@@ -244,7 +246,7 @@ pub fn parse_wsm_secured(
     now: Instant,
 ) -> Result<Received, DropReason> {
     let unwrapped = ieee1609dot2::unwrap_wsm(wsm)?;
-    let (frame, security) = match security.verify(&unwrapped, now) {
+    let (frame, security, signer) = match security.verify(&unwrapped, now) {
         Err(e) => return Err(DropReason::Security(e)),
         Ok(Some(verified)) => {
             if verified.psid != u64::from(unwrapped.wsmp.psid) {
@@ -253,15 +255,20 @@ pub fn parse_wsm_secured(
                     spdu: verified.psid,
                 });
             }
-            (verified.payload, Security::Signed)
+            (verified.payload, Security::Signed, Some(verified.signer))
         }
-        Ok(None) => (unwrapped.content.payload(), unwrapped.content.security()),
+        Ok(None) => (
+            unwrapped.content.payload(),
+            unwrapped.content.security(),
+            None,
+        ),
     };
     let wire = v2x_codec::decode_frame(frame)?;
     let message = Message::from_wire(&wire)?;
     Ok(Received {
         psid: unwrapped.wsmp.psid,
         security,
+        signer,
         message,
     })
 }

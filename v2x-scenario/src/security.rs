@@ -71,6 +71,11 @@ pub enum AttackKind {
     /// QueueWarnings with a made-up queue, signed by a valid certificate of
     /// the receivers' own PKI that lacks permission for their PSID.
     WrongPsid,
+    /// QueueWarnings with a made-up queue, signed by a valid certificate of
+    /// the receivers' own PKI with every permission an RSU has: a
+    /// compromised RSU, which only the plausibility and consistency checks
+    /// and fusion's count of independent sources can stop.
+    Insider,
 }
 
 impl AttackKind {
@@ -81,6 +86,7 @@ impl AttackKind {
             AttackKind::Alter => "alter",
             AttackKind::Replay => "replay",
             AttackKind::WrongPsid => "wrong_psid",
+            AttackKind::Insider => "insider",
         }
     }
 }
@@ -91,19 +97,21 @@ impl AttackKind {
 pub struct Attacker {
     /// What it does.
     pub kind: AttackKind,
-    /// Node id (and, for `forge` and `wrong_psid`, the reports' sender id).
+    /// Node id (and, for `forge`, `wrong_psid` and `insider`, the reports'
+    /// sender id).
     pub id: u32,
     /// Along-road position (m).
     pub position_m: f64,
-    /// Frames per second it sends at most (made-up reports for `forge` and
-    /// `wrong_psid`; copies of overheard frames for `alter` and `replay`).
+    /// Frames per second it sends at most (made-up reports for `forge`,
+    /// `wrong_psid` and `insider`; copies of overheard frames for `alter`
+    /// and `replay`).
     #[serde(default = "default_rate_hz")]
     pub rate_hz: f64,
     /// `replay`: how long after hearing a frame it sends it again (ms).
     #[serde(default = "default_delay_ms")]
     pub delay_ms: u64,
-    /// `forge`, `wrong_psid`: back of the made-up queue, m upstream of the
-    /// real back of queue at the same time.
+    /// `forge`, `wrong_psid`, `insider`: back of the made-up queue, m
+    /// upstream of the real back of queue at the same time.
     #[serde(default = "default_lead_m")]
     pub lead_m: f64,
 }

@@ -6,6 +6,8 @@
 //!   not chain to the receivers' trust anchor;
 //! - `wrong_psid`: the same reports, signed by a valid certificate of the
 //!   receivers' own PKI whose appPermissions lack the reports' PSID;
+//! - `insider`: the same reports, signed by a valid RSU certificate of the
+//!   receivers' own PKI (a compromised RSU);
 //! - `alter`: every queue report it overhears (not BSMs), one random bit of
 //!   its MessageFrame flipped, sent again at once;
 //! - `replay`: every queue report it overhears, sent again unchanged
@@ -82,7 +84,11 @@ impl AttackerNode {
     pub fn new(scenario: &Scenario, a: &Attacker, keys: &Keys, epoch: Instant) -> Self {
         let p = scenario.road.position_at(a.position_m);
         let min_gap = Duration::from_secs_f64(1.0 / a.rate_hz);
-        let liar = matches!(a.kind, AttackKind::Forge | AttackKind::WrongPsid).then(|| {
+        let liar = matches!(
+            a.kind,
+            AttackKind::Forge | AttackKind::WrongPsid | AttackKind::Insider
+        )
+        .then(|| {
             let mut truth = scenario.queue_truth();
             truth.back_m -= a.lead_m;
             let signs = scenario.security.mode == SecurityMode::Signed;
@@ -90,6 +96,13 @@ impl AttackerNode {
                 // A PKI of its own: the same structure, another root.
                 AttackKind::Forge => signs.then(|| {
                     Pki::from_seed(scenario.run.seed ^ 0xA77A_C4E5_F0E6_ED00).issue(Role::Rsu, a.id)
+                }),
+                // The genuine PKI and an RSU's permissions.
+                AttackKind::Insider => signs.then(|| {
+                    keys.pki().issue_with(
+                        &format!("insider-{}", a.id),
+                        &[Role::Rsu.psids(), &[u64::from(scenario.run.psid)]].concat(),
+                    )
                 }),
                 // The genuine PKI, but only SPaT's permission.
                 _ => signs.then(|| {

@@ -4,10 +4,17 @@
 //!
 //! Without `security.pki`, the PKI is derived from `run.seed`
 //! ([`Pki::from_seed`]), so every run stays reproducible byte for byte.
+//! With it, the folder's root and authorization CA are the PKI
+//! ([`crate::pki_files::load_pki`]), its end-entity certificates are used
+//! where the folder has them, and the others are issued by its
+//! authorization CA on the fly (deterministic in `run.seed`).
 //! Certificates are named after the node's place in the scenario: `rsu-<i>`
 //! (the i-th `[[rsu]]`), `uav-0`, `vehicle-0` (the ego), `vehicle-<k+1>`
 //! (background car k). RSU and UAV certificates permit their role's PSIDs
 //! and `run.psid`; vehicle certificates only the BSM's.
+
+use std::collections::BTreeMap;
+use std::path::Path;
 
 use v2x_link::security::{NodeSecurity, Trust};
 use v2x_scenario::{Scenario, SecurityMode};
@@ -20,6 +27,9 @@ pub enum KeysError {
     /// The PKI's root or authorization CA does not verify.
     #[error("security: the PKI's CA certificates do not verify: {0}")]
     Trust(#[from] VerifyError),
+    /// The PKI folder could not be read.
+    #[error("security.pki: {0}")]
+    Folder(#[from] crate::pki_files::PkiFileError),
 }
 
 /// The scenario's credentials and trust.
@@ -29,12 +39,25 @@ pub struct Keys {
     pki: Pki,
     trust: Trust,
     extra_psid: u64,
+    from_folder: BTreeMap<String, Credential>,
 }
 
 impl Keys {
-    /// The keys of `scenario`: its PKI derived from `run.seed`.
+    /// The keys of `scenario`: its `security.pki` folder, or a PKI derived
+    /// from `run.seed`.
     pub fn from_scenario(scenario: &Scenario) -> Result<Self, KeysError> {
-        Self::with_pki(scenario, Pki::from_seed(scenario.run.seed))
+        match &scenario.security.pki {
+            Some(dir) => Self::from_folder(scenario, dir),
+            None => Self::with_pki(scenario, Pki::from_seed(scenario.run.seed)),
+        }
+    }
+
+    /// The keys of `scenario` from the PKI folder `dir` (`v2x pki init`).
+    pub fn from_folder(scenario: &Scenario, dir: &Path) -> Result<Self, KeysError> {
+        let loaded = crate::pki_files::load_pki(dir, scenario.run.seed)?;
+        let mut keys = Self::with_pki(scenario, loaded.pki().clone())?;
+        keys.from_folder = loaded.end_entities().clone();
+        Ok(keys)
     }
 
     /// The keys of `scenario` from `pki`.
@@ -55,6 +78,7 @@ impl Keys {
             pki,
             trust,
             extra_psid: u64::from(scenario.run.psid),
+            from_folder: BTreeMap::new(),
         })
     }
 
@@ -76,12 +100,15 @@ impl Keys {
     /// The credential of the `index`-th node of `role` (see the module
     /// docs for the names and permissions).
     pub fn credential(&self, role: Role, index: u32) -> Credential {
+        let name = format!("{}-{index}", role.name());
+        if let Some(c) = self.from_folder.get(&name) {
+            return c.clone();
+        }
         let mut psids = role.psids().to_vec();
         if role != Role::Vehicle && !psids.contains(&self.extra_psid) {
             psids.push(self.extra_psid);
         }
-        self.pki
-            .issue_with(&format!("{}-{index}", role.name()), &psids)
+        self.pki.issue_with(&name, &psids)
     }
 
     /// A node that signs with `role`/`index`'s credential and, when

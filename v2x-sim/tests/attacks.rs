@@ -100,19 +100,41 @@ fn signed_refuses_every_attack_for_its_reason() {
         let sent = attacker_sent(&r);
         assert!(sent > 100, "{kind}: the attacker sent only {sent} frames");
         let (accepted, dropped) = at_ego(&r);
-        assert_eq!(accepted, 0, "{kind} {extra:?}: accepted, drops {dropped:?}");
-        let main = dropped.iter().max_by_key(|(_, n)| *n).unwrap();
-        assert_eq!(main.0, reasons[0], "{kind} {extra:?}: {dropped:?}");
+        let in_window = !extra.is_empty();
+        if in_window {
+            // A copy inside the window of a frame the car never heard (it
+            // was out of the RSU's range, or had not learnt its certificate
+            // yet) is indistinguishable from a relay of the genuine frame:
+            // 1609.2 accepts it, with the genuine sender's content.
+            assert!(
+                accepted * 20 <= sent,
+                "{kind} {extra:?}: {accepted} of {sent} accepted, drops {dropped:?}"
+            );
+        } else {
+            assert_eq!(accepted, 0, "{kind} {extra:?}: accepted, drops {dropped:?}");
+        }
+        // Its own reason is there (for a forger, beside the digests of a
+        // certificate never learnt: the chain did not verify).
+        let own = dropped.iter().find(|(r, _)| r == reasons[0]);
+        assert!(
+            own.is_some_and(|(_, n)| *n > 10),
+            "{kind} {extra:?}: {dropped:?}"
+        );
         for (reason, _) in &dropped {
             assert!(
                 reasons.contains(&reason.as_str()),
                 "{kind} {extra:?}: unexpected {reason} in {dropped:?}"
             );
         }
-        assert_eq!(
-            r.result.metrics, base.result.metrics,
-            "{kind} {extra:?}: the car drove differently"
-        );
+        if in_window {
+            let v = |r: &ProfileRun| r.result.metrics.speed_at_boq_mps.unwrap();
+            assert!((v(&r) - v(&base)).abs() < 0.05, "{kind} {extra:?}");
+        } else {
+            assert_eq!(
+                r.result.metrics, base.result.metrics,
+                "{kind} {extra:?}: the car drove differently"
+            );
+        }
     }
 }
 
@@ -154,4 +176,48 @@ fn signed_run_verifies_and_drives_as_unsecured() {
         .messages
         .verify
         .is_none());
+}
+
+/// attack.toml without its UAV: the RSU is the only genuine sender.
+fn rsu_only(sets: &[&str]) -> ProfileRun {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenarios/attack.toml");
+    let text = std::fs::read_to_string(path).unwrap();
+    let (uav, link) = (text.find("[uav]").unwrap(), text.find("[link]").unwrap());
+    let text = format!("{}{}", &text[..uav], &text[link..]);
+    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+    let s = Scenario::from_toml_str(&text, &sets).unwrap();
+    run_profile(&s, Profile::SingleSigmoid, false).unwrap()
+}
+
+/// A compromised RSU (a valid certificate with every RSU permission) 200 m
+/// past the queue, reporting a BOQ 500 m upstream of the real one (or 300 m
+/// downstream), signed: it is believed only where the checks cannot tell.
+#[test]
+fn one_insider_cannot_move_the_car_against_the_genuine_senders() {
+    let insider = ["attacker.0.kind=insider", "attacker.0.position_m=900"];
+    // The RSU and the UAV agree: two independent sources outvote it.
+    let base = baseline("signed");
+    let r = run(&insider);
+    assert!(attacker_sent(&r) > 500);
+    let (accepted, _) = at_ego(&r);
+    assert!(accepted > 0, "the insider's signed reports are valid SPDUs");
+    assert_eq!(
+        r.result.metrics, base.result.metrics,
+        "moved by one insider"
+    );
+
+    // The RSU alone against it: a tie, and fusion takes the cautious BOQ.
+    // Lying downstream (meet the queue later and faster) it loses...
+    let base = rsu_only(&["attacker.0.kind=replay", "attacker.0.position_m=-100000"]);
+    let down = rsu_only(&[insider[0], insider[1], "attacker.0.lead_m=-300"]);
+    assert_eq!(down.result.metrics, base.result.metrics);
+    // ... lying upstream it wins: the car slows down early, and still
+    // meets the real queue at queue speed.
+    let up = rsu_only(&insider);
+    let m = &up.result.metrics;
+    assert!(
+        m.travel_time_s.unwrap_or(f64::INFINITY) > base.result.metrics.travel_time_s.unwrap() + 5.0
+    );
+    let v = m.speed_at_boq_mps.expect("reached the BOQ");
+    assert!((v - 5.0).abs() < 0.5, "speed at the BOQ {v}");
 }

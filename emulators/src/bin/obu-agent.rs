@@ -53,9 +53,13 @@ fn run() -> anyhow::Result<()> {
         .clone()
         .unwrap_or_else(|| PathBuf::from("out").join(&scenario.name).join("obu-agent"));
     std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
+    let keys = args.common.keys(&scenario)?;
     let mut node = ObuNode::new(
-        ObuParams::from_scenario(&scenario, profile, NodeId(args.id), clock.start)
-            .at_time_scale(clock.scale),
+        ObuParams {
+            security: keys.ego(),
+            ..ObuParams::from_scenario(&scenario, profile, NodeId(args.id), clock.start)
+        }
+        .at_time_scale(clock.scale),
     );
     tracing::info!(node = node.id().0, profile = profile.name(), "starting");
     // Outputs so far, rewritten every second (atomically), so a run killed

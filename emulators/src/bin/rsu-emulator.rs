@@ -9,7 +9,7 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use clap::Parser;
-use rsu_emulator::{Role, SenderNode};
+use rsu_emulator::{Role, SenderNode, SenderParams};
 use v2x_emulators::CommonArgs;
 use v2x_emulators::{RoleArg, SenderFile};
 use v2x_link::Node;
@@ -52,13 +52,22 @@ fn run() -> anyhow::Result<()> {
     let scenario = args.common.load()?;
     let clock = args.common.clock()?;
     let psid = scenario.run.psid;
-    let mut node = match Role::from(args.role) {
-        Role::Rsu => SenderNode::rsu(&scenario, args.index, clock.start, psid)
-            .with_context(|| format!("the scenario has no [[rsu]] number {}", args.index))?,
-        Role::Uav => {
-            SenderNode::uav(&scenario, clock.start, psid).context("the scenario has no [uav]")?
-        }
+    let keys = args.common.keys(&scenario)?;
+    let mut params = match Role::from(args.role) {
+        Role::Rsu => SenderParams {
+            security: keys.rsu(args.index),
+            ..SenderParams::rsu(&scenario, args.index, clock.start, psid)
+                .with_context(|| format!("the scenario has no [[rsu]] number {}", args.index))?
+        },
+        Role::Uav => SenderParams {
+            security: keys.uav(),
+            ..SenderParams::uav(&scenario, clock.start, psid)
+                .context("the scenario has no [uav]")?
+        },
     };
+    // Clock skew is wall time: the window's tolerance scales with time.
+    params.security.trust = params.security.trust.map(|t| t.at_time_scale(clock.scale));
+    let mut node = SenderNode::new(params);
     if let Some(offset_ms) = args.clock_step_ms {
         anyhow::ensure!(
             args.clock_step_at_s.is_finite() && args.clock_step_at_s >= 0.0,
