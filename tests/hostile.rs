@@ -65,6 +65,7 @@ fn udp_snmp() -> (u64, u64) {
 struct Flooded {
     obu: Value,
     rsu: Value,
+    uav: Value,
     flood: String,
     logs: String,
     kernel_rcvbuf_errors: u64,
@@ -207,6 +208,7 @@ fn flooded_run_with(dir: &Path, target: &str, plan: &Plan<'_>) -> Flooded {
     Flooded {
         obu: read(dir.join("obu/metrics.json")),
         rsu: read(dir.join("rsu/sender.json")),
+        uav: read(dir.join("uav/sender.json")),
         flood: std::fs::read_to_string(dir.join("flood.out")).unwrap(),
         logs,
         kernel_rcvbuf_errors: rcvbuf_after.saturating_sub(rcvbuf_before),
@@ -435,8 +437,8 @@ fn rsu_emulator_under_a_bsm_flood_keeps_broadcasting() {
 /// the latest genuine frame it heard again at once, with bits of its
 /// MessageFrame flipped (`altered`, as sender 9003) or unchanged
 /// (`replay_live`, 9004), old frames again (`replay`) and unsigned
-/// forgeries. Not one is accepted, each is refused for its
-/// 1609.2 reason, and the car meets the queue.
+/// forgeries. No altered or forged frame is accepted, no genuine SPDU twice,
+/// each refusal has its 1609.2 reason, and the car meets the queue.
 #[test]
 fn signed_agent_refuses_altered_and_replayed_live_frames() {
     in_netns(
@@ -458,13 +460,16 @@ fn signed_agent_refuses_altered_and_replayed_live_frames() {
             let node_dropped = &m["messages"]["dropped"];
             println!(
             "FLOOD signed: sent {} datagrams ({}/s), altered {}, replay_live {}; agent dropped {}; \
-             verify {}; tick lateness p99 {} ms; speed at BOQ {}",
+             verify {}; link dropped {}; kernel rcvbuf drops {}; tick lateness p99 {} ms; \
+             speed at BOQ {}",
             flood_count(&run.flood, "total"),
             flood_count(&run.flood, "rate_per_s"),
             flood_count(&run.flood, "altered"),
             flood_count(&run.flood, "replay_live"),
             node_dropped,
             m["messages"]["verify"],
+            m["link"]["dropped"],
+            run.kernel_rcvbuf_errors,
             m["runtime"]["tick_lateness_ms_p99"],
             m["speed_at_boq_mps"],
         );
@@ -482,23 +487,31 @@ fn signed_agent_refuses_altered_and_replayed_live_frames() {
                     "agent drop {reason}: {node_dropped:#}"
                 );
             }
-            // Nothing from any transmitter but the RSU and the UAV was accepted.
+            // Nothing from any transmitter but the RSU, the UAV and the live
+            // replayer was accepted; the replayer's only when the agent had
+            // not got the genuine frame: 1609.2 takes such a copy for a relay. No genuine SPDU was
+            // taken twice, no altered one at all.
             let senders = m["messages"]["senders"].as_object().unwrap();
             for (id, s) in senders {
-                if id != "1" && id != "2" {
+                if !["1", "2", "9004"].contains(&id.as_str()) {
                     assert_eq!(u(&s["accepted"]), 0, "sender {id}: {s:#}");
                 }
             }
-            // What was accepted verified, and no more than the RSU sent.
-            let accepted = u(&m["messages"]["accepted"]);
-            assert_eq!(accepted, u(&m["messages"]["verify"]["verified"]));
-            let rsu = &run.rsu["stats"];
-            let rsu_sent = u(&rsu["queue_warnings_sent"]) + u(&rsu["speed_harmonizations_sent"]);
-            let from_rsu = u(&senders["1"]["accepted"]);
-            assert!(
-                from_rsu > 50 && from_rsu <= rsu_sent,
-                "{from_rsu} of {rsu_sent}\n{logs}"
-            );
+            for id in ["9003", "9004"] {
+                assert!(u(&senders[id]["received"]) > 100, "{id}: {:#}", senders[id]);
+            }
+            let sent = |v: &Value| {
+                u(&v["stats"]["queue_warnings_sent"]) + u(&v["stats"]["speed_harmonizations_sent"])
+            };
+            let genuine = sent(&run.rsu) + sent(&run.uav);
+            let taken: u64 = ["1", "2", "9004"]
+                .iter()
+                .map(|id| u(&senders[*id]["accepted"]))
+                .sum();
+            assert!(taken <= genuine, "{taken} accepted of {genuine} sent");
+            assert_eq!(u(&m["messages"]["accepted"]), taken);
+            assert_eq!(taken, u(&m["messages"]["verify"]["verified"]));
+            assert!(u(&senders["1"]["accepted"]) > 50, "{:#}", senders["1"]);
             assert!(u(&senders["2"]["accepted"]) > 50, "{:#}", senders["2"]);
             let v = m["speed_at_boq_mps"].as_f64().expect("reached the BOQ");
             assert!((v - 5.0).abs() < 1.0, "speed at the BOQ {v} m/s\n{logs}");
