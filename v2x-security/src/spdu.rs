@@ -145,10 +145,12 @@ pub fn parse_signed(buf: &[u8]) -> Result<SignedSpdu<'_>, FormError> {
     })
 }
 
-/// Decodes any `Ieee1609Dot2Data` that this crate's guard accepts into the
-/// full rasn structure (e.g. to re-encode it, or to show it). Unsecured data
-/// and signed data in the profile of [`parse_signed`] are accepted; anything
-/// else is refused before rasn decodes it.
+/// Decodes any `Ieee1609Dot2Data` that this crate's guard accepts, and that
+/// fills `buf` exactly, into the full rasn structure (e.g. to re-encode it,
+/// or to show it). Unsecured data and signed data in the profile of
+/// [`parse_signed`] are accepted; anything else is refused before rasn
+/// decodes it. Trailing octets are refused, as [`parse_signed`] refuses
+/// them: what decodes re-encodes to `buf`.
 pub fn decode_spdu(buf: &[u8]) -> Result<Ieee1609Dot2Data, FormError> {
     match buf.get(..2) {
         Some([3, 0x80]) => {}
@@ -159,8 +161,15 @@ pub fn decode_spdu(buf: &[u8]) -> Result<Ieee1609Dot2Data, FormError> {
         Some([v, _]) => return Err(FormError::Version(*v)),
         _ => return Err(ParseError::malformed("Ieee1609Dot2Data", "truncated").into()),
     }
-    rasn::coer::decode::<Ieee1609Dot2Data>(buf)
-        .map_err(|e| ParseError::malformed("Ieee1609Dot2Data", e.kind.to_string()).into())
+    let (data, rest) = take::<Ieee1609Dot2Data>(buf, "Ieee1609Dot2Data")?;
+    if !rest.is_empty() {
+        return Err(ParseError::malformed(
+            "Ieee1609Dot2Data",
+            format!("{} trailing octet(s)", rest.len()),
+        )
+        .into());
+    }
+    Ok(data)
 }
 
 /// Like [`parse_signed`], but lets other hash algorithms and signature

@@ -91,3 +91,26 @@ fn every_truncation_and_every_octet_value_is_a_typed_refusal() {
     }
     v.verify(&spdu, NOW).unwrap();
 }
+
+/// Found by fuzz/spdu_verify: `decode_spdu` decoded an SPDU followed by
+/// other octets (the deployed ODE vectors' trailing `00`) and re-encoded it
+/// without them. It now refuses them, as `parse_signed` does.
+#[test]
+fn decode_spdu_refuses_trailing_octets() {
+    let pki = Pki::from_seed(2);
+    for form in [SignerForm::Digest, SignerForm::Certificate] {
+        let spdu = signer(&pki, Role::Vehicle, 0).sign_with(&[0x00, 0x14], PSID_BSM, NOW, form);
+        assert!(decode_spdu(&spdu).is_ok());
+        for tail in [&[0x00][..], &[0x00, 0x00], &[0xFF; 7]] {
+            let mut longer = spdu.clone();
+            longer.extend_from_slice(tail);
+            let err = decode_spdu(&longer).unwrap_err();
+            assert!(err.to_string().contains("trailing"), "{form:?}: {err}");
+            assert!(parse_signed(&longer).is_err());
+        }
+    }
+    let unsecured = [0x03, 0x80, 0x02, 0x00, 0x14];
+    assert!(decode_spdu(&unsecured).is_ok());
+    let err = decode_spdu(&[0x03, 0x80, 0x02, 0x00, 0x14, 0x00]).unwrap_err();
+    assert!(err.to_string().contains("trailing"), "{err}");
+}
