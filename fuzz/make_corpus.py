@@ -9,8 +9,10 @@ QueueWarnings) and their inner values for the codec targets, WSMs for the framin
 frames for the link and agent targets. Run from anywhere; idempotent.
 """
 import hashlib
+import os
 import pathlib
 import struct
+import subprocess
 
 FUZZ = pathlib.Path(__file__).resolve().parent
 ROOT = FUZZ.parent
@@ -87,6 +89,38 @@ def link_frame(wsm, sender, seq, tx_us):
     return header + wsm
 
 
+def dot2_vectors():
+    """The real SPDUs and certificate of dot2/signed_hex.txt, and the ODE
+    ones without the trailing 00 their store adds."""
+    path = VECTORS / "dot2" / "signed_hex.txt"
+    if not path.exists():
+        return []
+    out = []
+    for line in path.read_text().splitlines():
+        if line.strip():
+            octets = bytes.fromhex(line.split()[1])
+            out.append(octets)
+            if octets.endswith(b"\x00"):
+                out.append(octets[:-1])
+    return out
+
+
+def genuine_spdus(out):
+    """Has the spdu_verify target write its genuine signed SPDUs (its own
+    PKI's, both signer forms, sequences) into `out`: signing takes the
+    crate's code, so the fuzz binary does it (SPDU_VERIFY_SEEDS). Builds it
+    if needed; without cargo-fuzz the target starts from dot2 vectors only."""
+    env = dict(os.environ, RUSTC_BOOTSTRAP="1", SPDU_VERIFY_SEEDS=str(out))
+    try:
+        subprocess.run(
+            ["cargo", "fuzz", "run", "spdu_verify", str(out), "--", "-runs=0"],
+            cwd=FUZZ, env=env, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+        )
+    except (OSError, subprocess.CalledProcessError) as e:
+        print(f"make_corpus.py: no genuine SPDUs for spdu_verify ({e})")
+    return len(list(out.glob("genuine-*")))
+
+
 def write(target, seeds):
     out = FUZZ / "corpus" / target
     out.mkdir(parents=True, exist_ok=True)
@@ -121,7 +155,9 @@ def main():
         "wsmp_dot2": write("wsmp_dot2", wsms + [w[4:] for w in wsms]),
         "link_frame": write("link_frame", links),
         "obu_datagram": write("obu_datagram", [b"\x03" + w for w in wsms] + [b"\x00" + l for l in links]),
+        "spdu_verify": write("spdu_verify", dot2_vectors()),
     }
+    counts["spdu_verify"] += genuine_spdus(FUZZ / "corpus" / "spdu_verify")
     print(" ".join(f"{k}={v}" for k, v in counts.items()))
 
 
