@@ -45,7 +45,11 @@ pub fn hashed_id8(certificate_coer: &[u8]) -> Id8 {
 }
 
 /// Decodes a COER certificate that fills `bytes` exactly, after the
-/// allocation guard.
+/// allocation guard. Only the canonical encoding is accepted: rasn reads an
+/// extension's open type without checking that its value fills it, so
+/// octets hidden there would give a certificate whose HashedId8 differs
+/// from that of the same certificate re-encoded (the form its issuer's
+/// signature is checked on).
 pub fn decode_certificate(bytes: &[u8]) -> Result<Certificate, ParseError> {
     let rest = check_certificate(bytes)?;
     if !rest.is_empty() {
@@ -54,8 +58,15 @@ pub fn decode_certificate(bytes: &[u8]) -> Result<Certificate, ParseError> {
             format!("{} trailing octet(s)", rest.len()),
         ));
     }
-    rasn::coer::decode::<Certificate>(bytes)
-        .map_err(|e| ParseError::malformed("Certificate", e.kind.to_string()))
+    let certificate = rasn::coer::decode::<Certificate>(bytes)
+        .map_err(|e| ParseError::malformed("Certificate", e.kind.to_string()))?;
+    match rasn::coer::encode(&certificate) {
+        Ok(again) if again == bytes => Ok(certificate),
+        _ => Err(ParseError::malformed(
+            "Certificate",
+            "not the canonical COER encoding",
+        )),
+    }
 }
 
 /// Encodes a certificate as COER.

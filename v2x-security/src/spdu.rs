@@ -118,9 +118,7 @@ pub fn parse_signed(buf: &[u8]) -> Result<SignedSpdu<'_>, FormError> {
             };
             let after = check_certificate(rest)?;
             let bytes = &rest[..rest.len() - after.len()];
-            let certificate = rasn::coer::decode::<Certificate>(bytes)
-                .map_err(|e| ParseError::malformed("signer certificate", e.kind.to_string()))?;
-            let certificate = Box::new(certificate);
+            let certificate = Box::new(crate::cert::decode_certificate(bytes)?);
             (SignerRef::Certificate { certificate, bytes }, after)
         }
         _ => return Err(ParseError::Unsupported("signer kind").into()),

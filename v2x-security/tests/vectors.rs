@@ -170,3 +170,32 @@ fn deployed_spdus_are_refused_with_the_reason_they_cannot_be_verified() {
         assert!(err.to_string().contains("implicit"), "{label}: {err}");
     }
 }
+
+/// Found by fuzz/spdu_verify: octets hidden inside the open type of the
+/// certificate's bitmapSsp (an extension alternative: `81 05 <BitmapSsp>`,
+/// here `01 90` and three more) decoded, and re-encoded without them. Such
+/// a certificate is refused, alone and as an SPDU's signer.
+#[test]
+fn a_certificate_with_octets_hidden_in_an_open_type_is_refused() {
+    let genuine = [0x81, 0x05, 0x04, 0x01, 0x90, 0x1a, 0x25];
+    let padded = [0x81, 0x05, 0x01, 0x90, 0x1a, 0x25, 0x00];
+    let hide = |bytes: &[u8]| {
+        let at = bytes.windows(7).position(|w| w == genuine).unwrap();
+        let mut out = bytes.to_vec();
+        out[at..at + 7].copy_from_slice(&padded);
+        out
+    };
+    let cert = hide(&vector(CAM_CERT));
+    let err = decode_certificate(&cert).unwrap_err();
+    assert!(err.to_string().contains("canonical"), "{err}");
+    let spdu = hide(&vector(CAM));
+    let err = parse_signed(&spdu).unwrap_err();
+    assert!(err.to_string().contains("canonical"), "{err}");
+    assert!(
+        decode_spdu(&spdu).is_err() || encode_spdu(&decode_spdu(&spdu).unwrap()).unwrap() != spdu
+    );
+    let err = cam_verifier()
+        .verify(&spdu, CAM_GENERATION_TIME)
+        .unwrap_err();
+    assert_eq!(err.name(), "spdu_parsing_invalid_input", "{err}");
+}
