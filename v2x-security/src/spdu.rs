@@ -147,8 +147,8 @@ pub fn parse_signed(buf: &[u8]) -> Result<SignedSpdu<'_>, FormError> {
 /// fills `buf` exactly, into the full rasn structure (e.g. to re-encode it,
 /// or to show it). Unsecured data and signed data in the profile of
 /// [`parse_signed`] are accepted; anything else is refused before rasn
-/// decodes it. Trailing octets are refused, as [`parse_signed`] refuses
-/// them: what decodes re-encodes to `buf`.
+/// decodes it. Trailing octets, and octets hidden in an extension's open
+/// type, are refused: what decodes re-encodes to `buf`.
 pub fn decode_spdu(buf: &[u8]) -> Result<Ieee1609Dot2Data, FormError> {
     match buf.get(..2) {
         Some([3, 0x80]) => {}
@@ -167,7 +167,14 @@ pub fn decode_spdu(buf: &[u8]) -> Result<Ieee1609Dot2Data, FormError> {
         )
         .into());
     }
-    Ok(data)
+    // rasn reads an extension's open type without checking that its value
+    // fills it (see `decode_certificate`): only the canonical octets pass.
+    match rasn::coer::encode(&data) {
+        Ok(again) if again == buf => Ok(data),
+        _ => {
+            Err(ParseError::malformed("Ieee1609Dot2Data", "not the canonical COER encoding").into())
+        }
+    }
 }
 
 /// Like [`parse_signed`], but lets other hash algorithms and signature

@@ -199,3 +199,21 @@ fn a_certificate_with_octets_hidden_in_an_open_type_is_refused() {
         .unwrap_err();
     assert_eq!(err.name(), "spdu_parsing_invalid_input", "{err}");
 }
+
+/// Found by fuzz/spdu_verify: the same through `decode_spdu`, with the
+/// signer certificate's issuer as sha384AndDigest (an extension
+/// alternative) whose open type holds one octet more than its HashedId8.
+#[test]
+fn decode_spdu_refuses_octets_hidden_in_an_open_type() {
+    let spdu = vector(CAM);
+    let issuer = [0x80, 0x56, 0xdf, 0xd6, 0xd6, 0x27, 0xa3, 0x62, 0xdc];
+    let at = spdu.windows(9).position(|w| w == issuer).unwrap();
+    let mut padded = spdu[..at].to_vec();
+    padded.extend_from_slice(&[0x82, 0x09]);
+    padded.extend_from_slice(&issuer[1..]);
+    padded.push(0x00);
+    padded.extend_from_slice(&spdu[at + 9..]);
+    assert!(decode_spdu(&spdu).is_ok());
+    let err = decode_spdu(&padded).unwrap_err();
+    assert!(err.to_string().contains("canonical"), "{err}");
+}
