@@ -170,3 +170,50 @@ fn deployed_spdus_are_refused_with_the_reason_they_cannot_be_verified() {
         assert!(err.to_string().contains("implicit"), "{label}: {err}");
     }
 }
+
+/// Found by fuzz/spdu_verify: octets hidden inside the open type of the
+/// certificate's bitmapSsp (an extension alternative: `81 05 <BitmapSsp>`,
+/// here `01 90` and three more) decoded, and re-encoded without them. Such
+/// a certificate is refused, alone and as an SPDU's signer.
+#[test]
+fn a_certificate_with_octets_hidden_in_an_open_type_is_refused() {
+    let genuine = [0x81, 0x05, 0x04, 0x01, 0x90, 0x1a, 0x25];
+    let padded = [0x81, 0x05, 0x01, 0x90, 0x1a, 0x25, 0x00];
+    let hide = |bytes: &[u8]| {
+        let at = bytes.windows(7).position(|w| w == genuine).unwrap();
+        let mut out = bytes.to_vec();
+        out[at..at + 7].copy_from_slice(&padded);
+        out
+    };
+    let cert = hide(&vector(CAM_CERT));
+    let err = decode_certificate(&cert).unwrap_err();
+    assert!(err.to_string().contains("canonical"), "{err}");
+    let spdu = hide(&vector(CAM));
+    let err = parse_signed(&spdu).unwrap_err();
+    assert!(err.to_string().contains("canonical"), "{err}");
+    assert!(
+        decode_spdu(&spdu).is_err() || encode_spdu(&decode_spdu(&spdu).unwrap()).unwrap() != spdu
+    );
+    let err = cam_verifier()
+        .verify(&spdu, CAM_GENERATION_TIME)
+        .unwrap_err();
+    assert_eq!(err.name(), "spdu_parsing_invalid_input", "{err}");
+}
+
+/// Found by fuzz/spdu_verify: the same through `decode_spdu`, with the
+/// signer certificate's issuer as sha384AndDigest (an extension
+/// alternative) whose open type holds one octet more than its HashedId8.
+#[test]
+fn decode_spdu_refuses_octets_hidden_in_an_open_type() {
+    let spdu = vector(CAM);
+    let issuer = [0x80, 0x56, 0xdf, 0xd6, 0xd6, 0x27, 0xa3, 0x62, 0xdc];
+    let at = spdu.windows(9).position(|w| w == issuer).unwrap();
+    let mut padded = spdu[..at].to_vec();
+    padded.extend_from_slice(&[0x82, 0x09]);
+    padded.extend_from_slice(&issuer[1..]);
+    padded.push(0x00);
+    padded.extend_from_slice(&spdu[at + 9..]);
+    assert!(decode_spdu(&spdu).is_ok());
+    let err = decode_spdu(&padded).unwrap_err();
+    assert!(err.to_string().contains("canonical"), "{err}");
+}
