@@ -2,7 +2,10 @@
 # Simulation speed and scale of `v2x run` (BENCHMARKS.md, "Simulation speed and scale"):
 # scenario seconds per wall second, link deliveries per wall second and peak RSS, for
 # scenarios/mil.toml and for scenarios/scale.toml with 1, 10, 100 and 1000 background
-# cars (10 Hz BSMs each, within radio range of the RSU).
+# cars (10 Hz BSMs each, within radio range of the RSU); each case signed (the default,
+# IEEE 1609.2) and unsecured, so the last table gives what signing and verifying cost:
+# the extra CPU over the SPDUs signed (frames sent) and verified (by the RSU and the
+# ego's agent; the background cars verify nothing).
 #
 #   bench/scale.sh [REPEATS]        (default 3 runs per case; the median wall time is kept)
 #
@@ -22,7 +25,7 @@ cp "$V2X" "$TMP/v2x"   # a private copy: a concurrent rebuild cannot swap it mid
 
 # name | scenario | --set arguments; shorter scenario time for more cars (the cost is
 # about quadratic in the cars within range of each other).
-CASES=(
+BASE=(
   "mil|scenarios/mil.toml|"
   "scale-0|scenarios/scale.toml|traffic.vehicles=0"
   "scale-1|scenarios/scale.toml|traffic.vehicles=1"
@@ -30,6 +33,10 @@ CASES=(
   "scale-100|scenarios/scale.toml|traffic.vehicles=100"
   "scale-1000|scenarios/scale.toml|traffic.vehicles=1000 run.duration_s=2"
 )
+CASES=()
+for c in "${BASE[@]}"; do
+  CASES+=("$c" "${c%%|*}-unsecured|$(cut -d'|' -f2 <<<"$c")|$(cut -d'|' -f3 <<<"$c") security.mode=unsecured")
+done
 
 : > "$TMP/results.jsonl"
 for c in "${CASES[@]}"; do
@@ -47,11 +54,14 @@ metrics = json.load(open(glob.glob(out + "/*/metrics.json")[0]))
 rows = list(csv.reader(open(glob.glob(out + "/*/trajectory.csv")[0])))
 sim_s = float(rows[-1][0])
 link = metrics.get("link", {})
+verify = [metrics.get("messages", {}).get("verify")]
+verify += [s["stats"].get("verify") for s in metrics.get("senders", [])]
+verified = sum(v["verified"] + v["refused"] for v in verify if v)
 print(json.dumps({
     "case": name, "scenario": scenario, "set": sets, "scenario_s": sim_s,
     "wall_s": float(wall), "user_s": float(user), "sys_s": float(sys_s),
     "peak_rss_kib": int(rss), "transmitted": link.get("transmitted"),
-    "delivered": link.get("delivered"),
+    "delivered": link.get("delivered"), "spdus_verified": verified,
 }))
 PY
   done
@@ -79,6 +89,20 @@ for c in cases:
         c["case"], c["scenario_s"], c["wall_s"], c["user_s"] + c["sys_s"],
         c["scenario_s_per_wall_s"], c["scenario_s_per_cpu_s"], c["transmitted"],
         c["delivered"], c["cpu_us_per_delivery"], c["peak_rss_kib"] / 1024))
+print()
+print("| case | extra CPU s signed | SPDUs signed | SPDUs verified | extra CPU µs per signed + verified SPDU |")
+print("|---|---:|---:|---:|---:|")
+by = {c["case"]: c for c in cases}
+for c in cases:
+    u = by.get(c["case"] + "-unsecured")
+    if not u:
+        continue
+    extra = (c["user_s"] + c["sys_s"]) - (u["user_s"] + u["sys_s"])
+    ops = (c["transmitted"] or 0) + c["spdus_verified"]
+    c["security_extra_cpu_s"] = round(extra, 3)
+    c["security_cpu_us_per_spdu"] = round(extra * 1e6 / ops, 1) if ops else None
+    print("| %s | %.2f | %s | %s | %s |" % (c["case"], extra, c["transmitted"],
+          c["spdus_verified"], c["security_cpu_us_per_spdu"]))
 print()
 print(json.dumps(cases, indent=1))
 PY

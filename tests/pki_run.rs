@@ -62,7 +62,10 @@ fn a_pki_folder_runs_verifies_and_matches_the_seeded_pki() {
         let given = std::fs::read(pki.join(format!("{name}.oer"))).unwrap();
         assert_eq!(used, given, "{name}.oer");
     }
-    assert!(!folder.join("pki/rsu-0.key.pem").exists(), "no keys in OUT/pki");
+    assert!(
+        !folder.join("pki/rsu-0.key.pem").exists(),
+        "no keys in OUT/pki"
+    );
 
     // Every frame the agent received verifies against OUT/pki.
     let trust = seeded.join("pki");
@@ -84,7 +87,14 @@ fn a_pki_folder_runs_verifies_and_matches_the_seeded_pki() {
     assert_eq!(verified, lines.len(), "{}", lines[0]);
     // A different PKI does not verify them.
     let other = dir.path().join("other");
-    v2x(&["pki", "init", "--out", other.to_str().unwrap(), "--seed", "2"]);
+    v2x(&[
+        "pki",
+        "init",
+        "--out",
+        other.to_str().unwrap(),
+        "--seed",
+        "2",
+    ]);
     let text = v2x(&[
         "decode",
         "--input",

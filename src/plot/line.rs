@@ -148,10 +148,12 @@ fn draw_lines<DB: DrawingBackend>(
     root.present().map_err(e)
 }
 
-pub(super) fn line_figure(d: &Data<'_>, dir: &Path, x: &str, metric: &str) -> anyhow::Result<()> {
+/// Draws `metric` against `x`; `false` (nothing written) when no panel has
+/// a finite point, e.g. when `x` is not numeric.
+pub(super) fn line_figure(d: &Data<'_>, dir: &Path, x: &str, metric: &str) -> anyhow::Result<bool> {
     let panels = line_panels(d, x, metric)?;
     if panels.iter().all(|p| p.1.is_empty()) {
-        return Ok(());
+        return Ok(false);
     }
     let (rows, cols) = grid_shape(panels.len(), 3);
     let size = ((cols as u32 * 360).max(900), rows as u32 * 300 + 40);
@@ -166,5 +168,6 @@ pub(super) fn line_figure(d: &Data<'_>, dir: &Path, x: &str, metric: &str) -> an
         y_desc: metric,
         panels,
     };
-    render::save(&stem, size, &figure)
+    render::save(&stem, size, &figure)?;
+    Ok(true)
 }

@@ -110,8 +110,11 @@ pub fn plot_dir(dir: &Path, spec: &PlotSpec) -> anyhow::Result<usize> {
     let mut n = 0;
     for x in &xs {
         for m in &metrics {
-            line::line_figure(&d, dir, x, m).with_context(|| format!("{m} against {x}"))?;
-            n += 1;
+            if line::line_figure(&d, dir, x, m).with_context(|| format!("{m} against {x}"))? {
+                n += 1;
+            } else {
+                eprintln!("v2x plot: no finite {m} against a numeric {x}: no figure");
+            }
         }
     }
     for [x, y] in &heatmaps {
