@@ -381,3 +381,54 @@ fn a_killed_agent_leaves_its_outputs_so_far() {
         assert!(m["messages"]["bsm_sent"].as_u64().unwrap() > 100, "{m:#}");
     });
 }
+
+/// Issue 13: SIGTERM must be handled even while the agent catches up on
+/// scenario time it missed. Started 20 h after its `--start-at`, with a
+/// road long enough that the car is still driving, the agent has 7.2
+/// million control steps to catch up; it runs them in slices of
+/// `MAX_CATCH_UP_STEPS` and stops within a few seconds of the signal,
+/// writing its outputs so far.
+#[test]
+fn sigterm_inside_a_catch_up_stops_the_agent() {
+    in_netns("sigterm_inside_a_catch_up_stops_the_agent", || {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("obu");
+        let now_ms = SystemTime::now()
+            .duration_since(UNIX_EPOCH)
+            .unwrap()
+            .as_millis() as u64;
+        let start_at = now_ms - 20 * 3_600_000;
+        let mut child = Command::new(sibling_bin("obu-agent"))
+            .current_dir(root())
+            .args(["--scenario", "scenarios/quick.toml"])
+            .args(["--set", "run.duration_s=80000", "--set", "run.end_m=9000000"])
+            .args(["--start-at", &start_at.to_string()])
+            .arg("--out")
+            .arg(&out)
+            .stdout(Stdio::null())
+            .stderr(std::fs::File::create(dir.path().join("obu.log")).unwrap())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(Duration::from_millis(2_000));
+        assert!(child.try_wait().unwrap().is_none(), "the agent ended early");
+        let signalled = std::time::Instant::now();
+        let kill = Command::new("kill")
+            .args(["-TERM", &child.id().to_string()])
+            .status()
+            .unwrap();
+        assert!(kill.success());
+        let status = wait(child, "obu-agent", Duration::from_secs(30));
+        let took = signalled.elapsed();
+        let log = std::fs::read_to_string(dir.path().join("obu.log")).unwrap();
+        assert!(status.success(), "{status}\n{log}");
+        assert!(took < Duration::from_secs(10), "stopped {took:?} after SIGTERM");
+        // What it had caught up on is in its outputs: far more than the
+        // scenario's first seconds, far less than the 20 h it missed.
+        let rows = std::fs::read_to_string(out.join("trajectory.csv"))
+            .unwrap()
+            .lines()
+            .count();
+        assert!((1_000..7_200_000).contains(&rows), "{rows} rows");
+        assert!(out.join("metrics.json").exists());
+    });
+}

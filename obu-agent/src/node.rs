@@ -20,6 +20,11 @@ use crate::validate::{check_header, queue_reports};
 /// its BSM TemporaryID.
 pub const EGO_ID: NodeId = NodeId(100);
 
+/// Control steps one `handle_timeout` runs at most: a process that fell
+/// behind (a suspended host, `--start-at` in the past) catches up in slices
+/// and its driver sees a shutdown request between them.
+pub const MAX_CATCH_UP_STEPS: u32 = 1_000;
+
 /// Recently accepted message keys remembered for duplicate detection.
 const DUPLICATE_WINDOW: usize = 512;
 
@@ -365,8 +370,14 @@ impl Node for ObuNode {
     }
 
     fn handle_timeout(&mut self, now: Instant) {
+        let mut steps = 0;
         while !self.done && self.next_control <= now {
             self.control();
+            steps += 1;
+            if steps == MAX_CATCH_UP_STEPS && self.next_control <= now {
+                // The rest on the next call (poll_timeout is still due).
+                return;
+            }
         }
         if !self.done && self.next_bsm <= now {
             self.send_bsm(now);
