@@ -567,3 +567,38 @@ fn an_interrupted_sweep_resumes_to_the_same_bytes() {
     );
     assert!(!other.join("results.csv").exists());
 }
+
+/// A point that fails when it runs (here: a PKI folder that does not exist,
+/// which only the run itself can find out) is a row with its error, and the
+/// sweep goes on with the others.
+#[test]
+fn a_run_that_fails_is_a_row_with_its_error() {
+    let grid = r#"
+seeds = 2
+[axes]
+"dsh.profile" = ["single-sigmoid"]
+[[cases.pki]]
+label = "seeded"
+[[cases.pki]]
+label = "missing"
+set = { "security.pki" = "no-such-pki-folder" }
+"#;
+    let t = sweep(grid, None);
+    assert_eq!(t.rows.len(), 4);
+    let labels = t.cells("pki").unwrap();
+    let errors = t.cells("error").unwrap();
+    let speeds = t.cells("speed_at_boq_mps").unwrap();
+    for ((label, error), speed) in labels.iter().zip(&errors).zip(&speeds) {
+        match *label {
+            "seeded" => {
+                assert!(error.is_empty(), "{error}");
+                assert!(speed.parse::<f64>().is_ok(), "{speed:?}");
+            }
+            _ => {
+                assert!(error.contains("no-such-pki-folder"), "{error}");
+                assert!(error.contains("root.oer"), "{error}");
+                assert!(speed.is_empty(), "{speed:?}");
+            }
+        }
+    }
+}

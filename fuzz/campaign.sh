@@ -1,0 +1,41 @@
+#!/usr/bin/env bash
+# A long fuzzing campaign, by hand (not CI): every target (or those named) for
+# RUNS executions each (default 10,000,000), with a seed that rotates (default: today's
+# date, so each day explores elsewhere; FUZZ_SEED=N to repeat one), on the corpus kept in
+# fuzz/corpus/<target>/ (it grows run after run; gitignored, regenerated from the seeds by
+# make_corpus.py when missing). Appends one line per target to fuzz/campaign.log:
+#   date seed target executions exec/s result
+# and copies nothing: a finding stays in fuzz/artifacts/<target>/ (fix it, then move the
+# input to tests/data/fuzz/). Runs one target at a time on one core; `nice` it to share.
+#
+#   fuzz/campaign.sh                 # all targets, 1e7 each (hours: receive_path runs a few
+#                                    # hundred executions a second)
+#   RUNS=1000000 fuzz/campaign.sh spdu_verify wsmp_dot2
+set -uo pipefail
+cd "$(dirname "$0")"
+export RUSTC_BOOTSTRAP=1
+RUNS=${RUNS:-10000000}
+SEED=${FUZZ_SEED:-$(date -u +%Y%m%d)}
+ALL=(uper_decode uper_roundtrip wsmp_dot2 link_frame obu_datagram receive_path spdu_verify)
+TARGETS=("$@")
+[ ${#TARGETS[@]} -eq 0 ] && TARGETS=("${ALL[@]}")
+cargo fuzz build || exit 1
+[ -d corpus/uper_decode ] || python3 make_corpus.py || exit 1
+failed=0
+for t in "${TARGETS[@]}"; do
+  mkdir -p "artifacts/$t" "corpus/$t"
+  before=$(ls "artifacts/$t" | wc -l)
+  log=$(mktemp)
+  cargo fuzz run "$t" "corpus/$t" -- -seed="$SEED" -runs="$RUNS" -timeout=10 \
+    -rss_limit_mb=2048 -malloc_limit_mb=64 -print_final_stats=1 >"$log" 2>&1
+  runs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$log" | grep -o '[0-9]*$')
+  rate=$(grep -o 'stat::average_exec_per_sec: *[0-9]*' "$log" | grep -o '[0-9]*$')
+  if [ "$(ls "artifacts/$t" | wc -l)" -gt "$before" ]; then
+    result="FINDING in artifacts/$t"; failed=1
+  else
+    result="clean"
+  fi
+  echo "$(date -u +%FT%TZ) seed=$SEED $t ${runs:-?} ${rate:-?}/s $result" | tee -a campaign.log
+  rm -f "$log"
+done
+exit $failed
