@@ -293,14 +293,32 @@ pub fn verify_certificate_signature(
     issuer_key: &VerifyingKey,
     issuer_hash: Option<&[u8; 32]>,
 ) -> bool {
+    certificate_digest(certificate, issuer_hash)
+        .is_some_and(|(digest, signature)| verify_digest(issuer_key, &digest, signature))
+}
+
+/// [`verify_certificate_signature`] with the issuer key's [`KeyTable`] (a
+/// trusted CA's, built once when the CA is trusted).
+pub fn verify_certificate_signature_table(
+    certificate: &Certificate,
+    issuer_table: &KeyTable,
+    issuer_hash: &[u8; 32],
+) -> bool {
+    certificate_digest(certificate, Some(issuer_hash))
+        .is_some_and(|(digest, signature)| verify_digest_table(issuer_table, &digest, signature))
+}
+
+/// The 5.3.1.2.2 digest a certificate's issuer signed, and the signature.
+fn certificate_digest<'a>(
+    certificate: &'a Certificate,
+    issuer_hash: Option<&[u8; 32]>,
+) -> Option<([u8; 32], &'a EcdsaP256Signature)> {
     let Some(Signature::EcdsaNistP256(signature)) = &certificate.signature else {
-        return false;
+        return None;
     };
-    let Ok(tbs) = rasn::coer::encode(&certificate.to_be_signed) else {
-        return false;
-    };
+    let tbs = rasn::coer::encode(&certificate.to_be_signed).ok()?;
     let signer_hash = issuer_hash.copied().unwrap_or_else(|| sha256(&[]));
-    verify_digest(issuer_key, &signing_digest(&tbs, &signer_hash), signature)
+    Some((signing_digest(&tbs, &signer_hash), signature))
 }
 
 /// What an issued certificate says.

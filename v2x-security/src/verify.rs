@@ -20,12 +20,13 @@
 //! forged copies cannot make a genuine SPDU look replayed.
 
 use std::collections::{HashMap, HashSet, VecDeque};
+use std::sync::Arc;
 
 use rasn_its::ieee1609dot2::Certificate;
 
 use crate::cert::{
-    decode_certificate, sha256, verify_certificate_signature, verify_digest, verify_digest_table,
-    CertError, CertInfo, Id8, Issuer,
+    decode_certificate, sha256, verify_certificate_signature, verify_certificate_signature_table,
+    verify_digest, verify_digest_table, CertError, CertInfo, Id8, Issuer,
 };
 use crate::guard::ParseError;
 use crate::sign::SignerForm;
@@ -249,6 +250,9 @@ pub struct Verifier {
     config: VerifierConfig,
     /// The anchor, intermediates and pinned certificates: never evicted.
     trusted: HashMap<Id8, CertInfo>,
+    /// The trusted CAs' key tables (built once, shared by clones): every
+    /// new certificate's issuer signature is checked with one.
+    ca_tables: HashMap<Id8, Arc<KeyTable>>,
     /// Learned end-entity certificates.
     cache: HashMap<Id8, Entry>,
     cache_order: VecDeque<Id8>,
@@ -271,11 +275,17 @@ impl Verifier {
                 reason: "trust anchor is not a valid self-signed certificate",
             });
         }
+        let mut ca_tables = HashMap::new();
+        ca_tables.insert(
+            info.id,
+            Arc::new(KeyTable::new(&(*info.key.as_affine()).into())),
+        );
         let mut trusted = HashMap::new();
         trusted.insert(info.id, info);
         Ok(Verifier {
             config,
             trusted,
+            ca_tables,
             cache: HashMap::new(),
             cache_order: VecDeque::new(),
             seen: HashSet::new(),
@@ -304,6 +314,8 @@ impl Verifier {
             });
         }
         let id = info.id;
+        let table = KeyTable::new(&(*info.key.as_affine()).into());
+        self.ca_tables.insert(id, Arc::new(table));
         self.trusted.insert(id, info);
         Ok(id)
     }
@@ -488,7 +500,11 @@ impl Verifier {
         {
             return Err(invalid("validity outside the issuer's"));
         }
-        if !verify_certificate_signature(certificate, &issuer.key, Some(&issuer.hash)) {
+        let signed = match self.ca_tables.get(&issuer_id) {
+            Some(table) => verify_certificate_signature_table(certificate, table, &issuer.hash),
+            None => verify_certificate_signature(certificate, &issuer.key, Some(&issuer.hash)),
+        };
+        if !signed {
             return Err(invalid("issuer signature does not verify"));
         }
         self.stats.chains_verified += 1;
