@@ -9,11 +9,15 @@
 //! `uavObu` from its own position, so its coverage moves with it. Either may
 //! send the same report as a J2735 TravelerInformation instead or as well
 //! (`"tim"`, PSID 0x83, with the advisory zones once a second; see
-//! docs/messages.md). Both log and count the BSMs they hear.
+//! docs/messages.md). Both log and count the BSMs they hear, and relay what
+//! V2X Hub's ImmediateForwardPlugin sends them ([`ifm`]).
 //!
 //! Time is Unix microseconds ([`Instant`]); `epoch` is the scenario's time
 //! zero on that clock, so the same node runs on virtual time in process and on
 //! the system clock between processes.
+
+mod forward;
+pub mod ifm;
 
 use std::collections::{BTreeMap, VecDeque};
 use std::time::Duration;
@@ -71,6 +75,10 @@ pub struct SenderStats {
     pub other_heard: u64,
     /// Drops by reason.
     pub dropped: DropCounts,
+    /// Immediate Forward input (`rsu-emulator --ifm-listen`; absent when
+    /// nothing came in).
+    #[serde(skip_serializing_if = "ifm::IfmStats::is_empty")]
+    pub ifm: ifm::IfmStats,
     /// Its 1609.2 verifier (absent when it does not verify).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub verify: Option<VerifyCounts>,

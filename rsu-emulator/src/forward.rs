@@ -1,0 +1,118 @@
+//! The RSU's side of Immediate Forward ([`crate::ifm`]): an accepted
+//! request becomes one transmission of the node, through the same outbox,
+//! transport, capture and counters as its own frames.
+
+use v2x_codec::ieee1609dot2;
+use v2x_codec::wsmp::{WsmRepr, WsmpOptions};
+use v2x_link::node::dbm_i8;
+use v2x_link::{Instant, Transmit, TxMeta};
+
+use crate::ifm::{self, IfmError, IfmRequest, Payload};
+use crate::SenderNode;
+
+impl SenderNode {
+    /// Handles one Immediate Forward datagram: parses it
+    /// ([`ifm::parse_ifm`]) and queues its transmission
+    /// ([`Self::immediate_forward`]); a refusal is counted under its reason
+    /// and logged on one line naming the field.
+    pub fn handle_ifm(&mut self, now: Instant, datagram: &[u8]) -> Result<(), IfmError> {
+        match ifm::parse_ifm(datagram) {
+            Ok(request) => self.immediate_forward(now, &request),
+            Err(e) => {
+                self.stats.ifm.received += 1;
+                self.refuse_ifm(&e);
+                Err(e)
+            }
+        }
+    }
+
+    /// Queues `request`'s payload for transmission now, as one WSM with its
+    /// PSID and channel: in unsecured 1609.2 data, signed with this node's
+    /// credential (`Signature=True`, generationTime `now`), or, when it
+    /// already is a signed SPDU, as it is. Counted as received, and as
+    /// forwarded or refused.
+    pub fn immediate_forward(
+        &mut self,
+        now: Instant,
+        request: &IfmRequest,
+    ) -> Result<(), IfmError> {
+        self.stats.ifm.received += 1;
+        match self.forward_wsm(now, request) {
+            Ok(transmit) => {
+                self.stats.ifm.forwarded += 1;
+                tracing::debug!(
+                    node = self.id.0,
+                    msg_type = %request.msg_type,
+                    psid = request.psid,
+                    channel = request.channel,
+                    len = transmit.wsm.len(),
+                    "immediate forward"
+                );
+                self.outbox.push_back(transmit);
+                Ok(())
+            }
+            Err(e) => {
+                self.refuse_ifm(&e);
+                Err(e)
+            }
+        }
+    }
+
+    fn refuse_ifm(&mut self, e: &IfmError) {
+        self.stats.ifm.refused.add(e.refusal());
+        tracing::warn!(
+            node = self.id.0,
+            reason = %e.name(),
+            field = e.field().map_or("-", |f| f.key()),
+            error = %e,
+            "immediate forward datagram refused"
+        );
+    }
+
+    fn forward_wsm(&mut self, now: Instant, request: &IfmRequest) -> Result<Transmit, IfmError> {
+        let mut position = self.geo(self.along_m);
+        position.alt_m = self.altitude_m;
+        let meta = TxMeta {
+            sender: self.id,
+            seq: self.seq.wrapping_add(1),
+            tx_time: now,
+            position,
+            tx_power_dbm: self.tx_power_dbm,
+            channel: request.channel,
+        };
+        let header = WsmRepr {
+            options: WsmpOptions {
+                channel: Some(request.channel),
+                data_rate: Some(12),
+                tx_power_dbm: Some(dbm_i8(meta.tx_power_dbm)),
+            },
+            ..WsmRepr::new(request.psid, 0)
+        };
+        let mut wsm = Vec::with_capacity(request.payload.bytes().len() + 200);
+        let framed = match &request.payload {
+            Payload::Spdu(spdu) => ieee1609dot2::wrap_wsm_dot2(spdu, &header, &mut wsm),
+            Payload::Frame(frame) if request.sign => {
+                if self.outbound.signer().is_none() {
+                    return Err(IfmError::CannotSign);
+                }
+                let spdu = self
+                    .outbound
+                    .sign(frame, request.psid, now)
+                    .ok_or(IfmError::CannotSign)?;
+                ieee1609dot2::wrap_wsm_dot2(&spdu, &header, &mut wsm)
+            }
+            Payload::Frame(frame) => ieee1609dot2::wrap_wsm(frame, &header, &mut wsm),
+        };
+        // The only framing failure left is a length beyond 1609.3's.
+        if framed.is_err() || wsm.len() > ifm::MAX_WSM {
+            return Err(IfmError::PayloadTooLong(
+                wsm.len().max(request.payload.bytes().len()),
+            ));
+        }
+        self.seq = meta.seq;
+        Ok(Transmit {
+            meta,
+            wsm: wsm.into(),
+        })
+    }
+}
