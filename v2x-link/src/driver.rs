@@ -6,6 +6,7 @@
 
 use std::future::Future;
 use std::io::{self, Write};
+use std::net::SocketAddr;
 use std::time::Duration;
 
 use tokio::sync::watch;
@@ -15,7 +16,33 @@ use crate::model::RadioModel;
 use crate::node::Node;
 use crate::pcap::{PcapTap, WsmPcapWriter};
 use crate::transport::{Clock, Counters, TransportConfig, UdpTransport};
+use crate::types::Instant;
 use crate::LinkConfig;
+
+/// A second input of the drive loop besides the link: datagrams on a UDP
+/// socket of the caller's (an RSU's Immediate Forward port, say), each
+/// handed with the node to `handle` inside the loop, so that what the node
+/// queues there goes out at once through the same transport and capture.
+pub struct ExtraInput<'a, N> {
+    /// The socket, bound by the caller (made non-blocking here).
+    pub socket: std::net::UdpSocket,
+    /// Called with the node, the emulation time, the datagram and its
+    /// source. A datagram longer than [`EXTRA_INPUT_MAX`] arrives cut to
+    /// that length plus one octet, so the handler can tell it was longer.
+    #[allow(clippy::type_complexity)]
+    pub handle: Box<dyn FnMut(&mut N, Instant, &[u8], SocketAddr) + 'a>,
+}
+
+impl<N> std::fmt::Debug for ExtraInput<'_, N> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ExtraInput")
+            .field("socket", &self.socket)
+            .finish_non_exhaustive()
+    }
+}
+
+/// The longest datagram an [`ExtraInput`] reads whole.
+pub const EXTRA_INPUT_MAX: usize = 4096;
 
 /// How to run a node.
 #[derive(Debug)]
@@ -118,11 +145,32 @@ impl TickLateness {
 /// input are counted and logged.
 pub async fn drive<N: Node, W: Write>(
     node: &mut N,
+    cfg: DriveConfig<W>,
+    done: impl FnMut(&N) -> bool,
+    shutdown: impl Future<Output = ()>,
+) -> io::Result<DriveReport> {
+    drive_with_input(node, cfg, None, done, shutdown).await
+}
+
+/// As [`drive`], with datagrams on `extra`'s socket handed to its handler
+/// in the loop (between the node's timers and receptions, then its
+/// transmissions drained as after any other input).
+pub async fn drive_with_input<N: Node, W: Write>(
+    node: &mut N,
     mut cfg: DriveConfig<W>,
+    extra: Option<ExtraInput<'_, N>>,
     mut done: impl FnMut(&N) -> bool,
     shutdown: impl Future<Output = ()>,
 ) -> io::Result<DriveReport> {
     let clock = cfg.clock;
+    let (extra_socket, mut extra_handle) = match extra {
+        Some(ExtraInput { socket, handle }) => {
+            socket.set_nonblocking(true)?;
+            (Some(tokio::net::UdpSocket::from_std(socket)?), Some(handle))
+        }
+        None => (None, None),
+    };
+    let mut extra_buf = vec![0u8; EXTRA_INPUT_MAX + 1];
     let model = RadioModel::new(&cfg.link, cfg.seed, node.id(), clock.start)
         .map_err(|e| io::Error::new(io::ErrorKind::InvalidInput, e.to_string()))?;
     let (position_tx, position_rx) = watch::channel(node.position());
@@ -174,6 +222,17 @@ pub async fn drive<N: Node, W: Write>(
                     tap.received(&d.info, &d.wsm);
                 }
             }
+            received = recv_extra(extra_socket.as_ref(), &mut extra_buf) => {
+                match received {
+                    Ok((n, from)) => {
+                        if let Some(handle) = extra_handle.as_mut() {
+                            handle(node, clock.now(), &extra_buf[..n], from);
+                        }
+                    }
+                    // A transient error (an ICMP report): logged, the loop goes on.
+                    Err(e) => tracing::warn!(error = %e, "extra input: receive failed"),
+                }
+            }
             () = tokio::time::sleep(sleep_for) => {}
         }
     }
@@ -196,6 +255,17 @@ pub async fn drive<N: Node, W: Write>(
         ticks,
         clock_steps,
     })
+}
+
+/// The next datagram on `socket`; pending for ever without one.
+async fn recv_extra(
+    socket: Option<&tokio::net::UdpSocket>,
+    buf: &mut [u8],
+) -> io::Result<(usize, SocketAddr)> {
+    match socket {
+        Some(s) => s.recv_from(buf).await,
+        None => std::future::pending().await,
+    }
 }
 
 #[cfg(test)]
