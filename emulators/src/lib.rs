@@ -205,6 +205,19 @@ impl CommonArgs {
         clock: Clock,
         done: impl FnMut(&N) -> bool,
     ) -> anyhow::Result<v2x_link::driver::DriveReport> {
+        self.run_node_with_input(node, scenario, clock, None, done)
+    }
+
+    /// As [`Self::run_node`], with a second input of datagrams for the node
+    /// ([`v2x_link::driver::ExtraInput`]: `rsu-emulator --ifm-listen`).
+    pub fn run_node_with_input<N: v2x_link::Node>(
+        &self,
+        node: &mut N,
+        scenario: &Scenario,
+        clock: Clock,
+        extra: Option<v2x_link::driver::ExtraInput<'_, N>>,
+        done: impl FnMut(&N) -> bool,
+    ) -> anyhow::Result<v2x_link::driver::DriveReport> {
         let config = v2x_link::driver::DriveConfig {
             transport: self.transport(),
             link: scenario.link.clone(),
@@ -215,9 +228,10 @@ impl CommonArgs {
         let runtime = tokio::runtime::Builder::new_current_thread()
             .enable_all()
             .build()?;
-        Ok(runtime.block_on(v2x_link::driver::drive(
+        Ok(runtime.block_on(v2x_link::driver::drive_with_input(
             node,
             config,
+            extra,
             done,
             shutdown_signal(),
         ))?)

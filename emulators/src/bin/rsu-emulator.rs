@@ -38,6 +38,11 @@ struct Args {
     /// Scenario time (s) of the clock step.
     #[arg(long, value_name = "S", default_value_t = 0.0)]
     clock_step_at_s: f64,
+    /// Accept RSU 4.1 Immediate Forward datagrams (V2X Hub's
+    /// ImmediateForwardPlugin; the RSU's port is 1516) on this UDP address,
+    /// and broadcast each payload once on the emulated link.
+    #[arg(long, value_name = "ADDR:PORT")]
+    ifm_listen: Option<std::net::SocketAddr>,
     #[command(flatten)]
     common: CommonArgs,
 }
@@ -80,9 +85,24 @@ fn run() -> anyhow::Result<()> {
     }
     let end = clock.start + std::time::Duration::from_secs_f64(scenario.run.duration_s);
     tracing::info!(node = node.id().0, role = ?args.role, group = %args.common.group, port = args.common.port, "starting");
+    let extra = match args.ifm_listen {
+        Some(addr) => {
+            let socket = std::net::UdpSocket::bind(addr)
+                .with_context(|| format!("--ifm-listen {addr}: cannot bind"))?;
+            tracing::info!(addr = %socket.local_addr()?, "immediate forward: listening");
+            Some(v2x_link::driver::ExtraInput {
+                socket,
+                handle: Box::new(|node: &mut SenderNode, now, datagram: &[u8], _from| {
+                    // Refusals are counted and logged by the node.
+                    let _ = node.handle_ifm(now, datagram);
+                }),
+            })
+        }
+        None => None,
+    };
     let report = args
         .common
-        .run_node(&mut node, &scenario, clock, |_| clock.now() >= end)?;
+        .run_node_with_input(&mut node, &scenario, clock, extra, |_| clock.now() >= end)?;
     let stats = node.stats();
     let heard: u64 = stats.bsms_heard.values().sum();
     let tims = if stats.tims_sent > 0 {
@@ -90,8 +110,19 @@ fn run() -> anyhow::Result<()> {
     } else {
         String::new()
     };
+    let ifm = if stats.ifm.is_empty() {
+        String::new()
+    } else {
+        format!(
+            ", immediate forward: received {}, forwarded {}, refused {} ({})",
+            stats.ifm.received,
+            stats.ifm.forwarded,
+            stats.ifm.refused.total(),
+            stats.ifm.refused
+        )
+    };
     println!(
-        "rsu-emulator {:?} node {}: sent {} QueueWarning, {} SpeedHarmonization{tims}; heard {} BSMs from {} vehicle(s); received {}, dropped {} ({}); link {}",
+        "rsu-emulator {:?} node {}: sent {} QueueWarning, {} SpeedHarmonization{tims}{ifm}; heard {} BSMs from {} vehicle(s); received {}, dropped {} ({}); link {}",
         args.role,
         node.id().0,
         stats.queue_warnings_sent,
