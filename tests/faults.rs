@@ -401,7 +401,12 @@ fn sigterm_inside_a_catch_up_stops_the_agent() {
         let mut child = Command::new(sibling_bin("obu-agent"))
             .current_dir(root())
             .args(["--scenario", "scenarios/quick.toml"])
-            .args(["--set", "run.duration_s=80000", "--set", "run.end_m=9000000"])
+            .args([
+                "--set",
+                "run.duration_s=80000",
+                "--set",
+                "run.end_m=9000000",
+            ])
             .args(["--start-at", &start_at.to_string()])
             .arg("--out")
             .arg(&out)
@@ -421,7 +426,10 @@ fn sigterm_inside_a_catch_up_stops_the_agent() {
         let took = signalled.elapsed();
         let log = std::fs::read_to_string(dir.path().join("obu.log")).unwrap();
         assert!(status.success(), "{status}\n{log}");
-        assert!(took < Duration::from_secs(10), "stopped {took:?} after SIGTERM");
+        assert!(
+            took < Duration::from_secs(10),
+            "stopped {took:?} after SIGTERM"
+        );
         // What it had caught up on is in its outputs: far more than the
         // scenario's first seconds, far less than the 20 h it missed.
         let rows = std::fs::read_to_string(out.join("trajectory.csv"))
