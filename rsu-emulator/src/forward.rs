@@ -6,6 +6,7 @@ use v2x_codec::ieee1609dot2;
 use v2x_codec::wsmp::{WsmRepr, WsmpOptions};
 use v2x_link::node::dbm_i8;
 use v2x_link::{Instant, Transmit, TxMeta};
+use v2x_security::CertInfo;
 
 use crate::ifm::{self, IfmError, IfmRequest, Payload};
 use crate::SenderNode;
@@ -92,8 +93,17 @@ impl SenderNode {
         let framed = match &request.payload {
             Payload::Spdu(spdu) => ieee1609dot2::wrap_wsm_dot2(spdu, &header, &mut wsm),
             Payload::Frame(frame) if request.sign => {
-                if self.outbound.signer().is_none() {
+                let Some(signer) = self.outbound.signer() else {
                     return Err(IfmError::CannotSign);
+                };
+                // Its certificate must permit the PSID, or every receiver
+                // would refuse the SPDU.
+                let credential = signer.credential();
+                let permitted =
+                    CertInfo::new(&credential.certificate, &credential.certificate_coer)
+                        .is_ok_and(|cert| cert.permits(u64::from(request.psid)));
+                if !permitted {
+                    return Err(IfmError::PsidNotPermitted(request.psid));
                 }
                 let spdu = self
                     .outbound

@@ -119,3 +119,47 @@ fn a_datagram_becomes_one_transmission_with_its_psid_channel_and_payload() {
         assert_eq!(ifm.refused.by_name(name), n, "{name}: {:?}", ifm.refused);
     }
 }
+
+#[test]
+fn a_signing_rsu_signs_what_it_is_asked_to_within_its_permissions() {
+    let epoch = Instant::from_millis(1_700_000_000_000);
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/quick.toml");
+    let scenario = Scenario::load(&path, &[]).unwrap();
+    let credential = v2x_security::Pki::from_seed(7).issue(v2x_security::Role::Rsu, 0);
+    let params = rsu_emulator::SenderParams {
+        security: v2x_link::security::NodeSecurity {
+            credential: Some(credential),
+            trust: None,
+        },
+        ..rsu_emulator::SenderParams::rsu(&scenario, 0, epoch, scenario.run.psid).unwrap()
+    };
+    let mut node = SenderNode::new(params);
+    let now = epoch + std::time::Duration::from_secs(2);
+    node.handle_ifm(now, datagram("0x8002", 183, "True", SPAT).as_bytes())
+        .unwrap();
+    let tx = node.poll_transmit(now).unwrap();
+    let w = ieee1609dot2::unwrap_wsm(&tx.wsm).unwrap();
+    assert_eq!(w.content.security(), Security::SignedUnverified);
+    assert_eq!(w.content.payload(), unhex(SPAT));
+    let spdu = &tx.wsm[tx.wsm.len() - w.wsmp.payload_len..];
+    let signed = v2x_security::parse_signed(spdu).unwrap();
+    assert_eq!(signed.payload, unhex(SPAT));
+    assert_eq!(
+        u64::try_from(&signed.header.psid.0).unwrap(),
+        0x82,
+        "the SPDU's PSID is the WSM's"
+    );
+    // Unsigned, any PSID goes; signed, only what the certificate permits
+    // (the RSU's: BSM, SPaT, TIM).
+    node.handle_ifm(now, datagram("0x8010", 183, "False", SPAT).as_bytes())
+        .unwrap();
+    assert!(node.poll_transmit(now).is_some());
+    let e = node
+        .handle_ifm(now, datagram("0x8010", 183, "True", SPAT).as_bytes())
+        .unwrap_err();
+    assert_eq!(e.name(), "psid_not_permitted");
+    assert!(node.poll_transmit(now).is_none());
+    let ifm = node.stats().ifm;
+    assert_eq!((ifm.received, ifm.forwarded), (3, 2));
+    assert_eq!(ifm.refused.by_name("psid_not_permitted"), 1);
+}

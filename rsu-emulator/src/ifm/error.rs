@@ -200,6 +200,9 @@ pub enum IfmError {
     /// `Signature=True` on a node without a credential.
     #[error("Signature: True, but this RSU has no 1609.2 credential")]
     CannotSign,
+    /// `Signature=True` for a PSID the RSU's certificate does not permit.
+    #[error("PSID: {0:#x} is not in this RSU's certificate permissions (Signature=True)")]
+    PsidNotPermitted(u32),
 }
 
 /// The counter key of an [`IfmError`].
@@ -241,6 +244,8 @@ pub enum IfmRefusal {
     PayloadTooLong,
     /// `cannot_sign`.
     CannotSign,
+    /// `psid_not_permitted`.
+    PsidNotPermitted,
 }
 
 impl CounterKey for IfmRefusal {
@@ -264,6 +269,7 @@ impl CounterKey for IfmRefusal {
             IfmRefusal::BadSpdu => "bad_spdu".into(),
             IfmRefusal::PayloadTooLong => "payload_too_long".into(),
             IfmRefusal::CannotSign => "cannot_sign".into(),
+            IfmRefusal::PsidNotPermitted => "psid_not_permitted".into(),
         }
     }
 }
@@ -290,6 +296,7 @@ impl IfmError {
             IfmError::BadSpdu(_) => IfmRefusal::BadSpdu,
             IfmError::PayloadTooLong(_) => IfmRefusal::PayloadTooLong,
             IfmError::CannotSign => IfmRefusal::CannotSign,
+            IfmError::PsidNotPermitted(_) => IfmRefusal::PsidNotPermitted,
         }
     }
 
@@ -306,7 +313,9 @@ impl IfmError {
             IfmError::BadValue { field, .. } => Some(*field),
             IfmError::UnsupportedVersion(_) => Some(Field::Version),
             IfmError::EncryptionUnsupported => Some(Field::Encryption),
-            IfmError::PsidNotPEncoded(_) | IfmError::PsidOutOfRange(_) => Some(Field::Psid),
+            IfmError::PsidNotPEncoded(_)
+            | IfmError::PsidOutOfRange(_)
+            | IfmError::PsidNotPermitted(_) => Some(Field::Psid),
             IfmError::BadHex(_)
             | IfmError::OddHexLength(_)
             | IfmError::NotAMessageFrame(_)
