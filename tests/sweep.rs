@@ -602,3 +602,115 @@ set = { "security.pki" = "no-such-pki-folder" }
         }
     }
 }
+
+/// Every file of a sweep folder, by name.
+fn folder(dir: &Path) -> std::collections::BTreeMap<String, Vec<u8>> {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| {
+            let e = e.unwrap();
+            (
+                e.file_name().to_string_lossy().into_owned(),
+                std::fs::read(e.path()).unwrap(),
+            )
+        })
+        .collect()
+}
+
+/// RESUME_GRID, unsecured (the test is about the folders, not the runs).
+const SHARD_GRID: &str = r#"
+seeds = 6
+[axes]
+"link.loss" = [0.0, 0.5]
+"dsh.profile" = ["none", "single-sigmoid"]
+"security.mode" = ["unsecured"]
+"#;
+
+/// `--shard K/N` runs the runs numbered K modulo N; `v2x sweep merge` of the
+/// three shards writes the unsharded sweep's folder byte for byte (figures
+/// included), and refuses an incomplete set or a shard of another grid.
+#[test]
+fn shards_merge_to_the_unsharded_bytes() {
+    let dir = tempfile::tempdir().unwrap();
+    let grid = dir.path().join("grid.toml");
+    std::fs::write(&grid, SHARD_GRID).unwrap();
+    let whole = dir.path().join("whole");
+    let mut args = sweep_args(&grid, &whole, "2");
+    args.pop(); // with figures
+    v2x(&args);
+    let shards: Vec<PathBuf> = (0..3)
+        .map(|k| dir.path().join(format!("shard-{k}")))
+        .collect();
+    for (k, out) in shards.iter().enumerate() {
+        let spec = format!("{k}/3");
+        let mut args = sweep_args(&grid, out, "1");
+        args.extend(["--shard", &spec]);
+        let printed = v2x(&args);
+        assert!(printed.contains(&format!("shard {k}/3")), "{printed}");
+        assert!(
+            !out.join("results.csv").exists(),
+            "a shard writes no results"
+        );
+        // 24 runs: 8 in each shard, those numbered k modulo 3.
+        let journal = std::fs::read_to_string(out.join("runs.partial.jsonl")).unwrap();
+        let runs: Vec<u64> = journal_runs(&journal)
+            .iter()
+            .map(|l| l["run"].as_u64().unwrap())
+            .collect();
+        assert_eq!(runs.len(), 8, "{runs:?}");
+        assert!(runs.iter().all(|r| r % 3 == k as u64), "{runs:?}");
+    }
+    let merged = dir.path().join("merged");
+    let s: Vec<&str> = shards.iter().map(|p| p.to_str().unwrap()).collect();
+    let mut args = vec!["sweep", "merge"];
+    args.extend(&s);
+    args.extend(["--out", merged.to_str().unwrap()]);
+    v2x(&args);
+    let (a, b) = (folder(&whole), folder(&merged));
+    assert_eq!(a.keys().collect::<Vec<_>>(), b.keys().collect::<Vec<_>>());
+    assert!(a.len() > 4, "{:?}", a.keys());
+    for (name, bytes) in &a {
+        assert!(
+            *bytes == b[name],
+            "{name} differs between the merged and the whole sweep"
+        );
+    }
+    // Two shards of three: refused, naming what is missing.
+    let err = v2x_fails(&[
+        "sweep",
+        "merge",
+        s[0],
+        s[1],
+        "--out",
+        merged.to_str().unwrap(),
+    ]);
+    assert!(err.contains("missing 8 runs"), "{err}");
+    // A shard of another grid.
+    let other = dir.path().join("other.toml");
+    std::fs::write(&other, SHARD_GRID.replace("seeds = 6", "seeds = 3")).unwrap();
+    let odd = dir.path().join("odd");
+    let mut args = sweep_args(&other, &odd, "1");
+    args.extend(["--shard", "0/1"]);
+    v2x(&args);
+    let err = v2x_fails(&[
+        "sweep",
+        "merge",
+        s[0],
+        s[1],
+        s[2],
+        odd.to_str().unwrap(),
+        "--out",
+        merged.to_str().unwrap(),
+    ]);
+    assert!(err.contains("another sweep"), "{err}");
+    assert!(v2x_fails(&[
+        "sweep",
+        "--scenario",
+        "scenarios/quick.toml",
+        "--grid",
+        grid.to_str().unwrap(),
+        "--shard",
+        "3/3"
+    ])
+    .contains("0 <= K < N"));
+}

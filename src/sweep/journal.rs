@@ -137,6 +137,21 @@ impl Journal {
         ))
     }
 
+    /// The runs the journal in `dir` of the same sweep holds, read only (a
+    /// shard's, for `v2x sweep merge`).
+    pub fn read(
+        dir: &Path,
+        fingerprint: &str,
+        runs: usize,
+    ) -> anyhow::Result<BTreeMap<usize, Cells>> {
+        let path = dir.join(JOURNAL);
+        let bytes =
+            std::fs::read(&path).with_context(|| format!("cannot read {}", path.display()))?;
+        let (done, _) =
+            parse(&bytes, fingerprint, runs).with_context(|| format!("in {}", path.display()))?;
+        Ok(done)
+    }
+
     /// Appends one finished run, written whole.
     pub fn append(&self, run: usize, cells: &Cells) -> anyhow::Result<()> {
         let line = serde_json::to_string(&Line {

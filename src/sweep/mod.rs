@@ -46,6 +46,18 @@
 //! the same bytes as an uninterrupted sweep. Without `--resume`, a folder
 //! holding a journal is refused rather than overwritten.
 //!
+//! # Shards
+//!
+//! `--shard K/N` runs only the runs whose number is K modulo N (a run's
+//! parameters and seed depend on its number alone, never on N) and leaves
+//! them in the folder's journal; `v2x sweep merge SHARD_DIR... --out DIR`
+//! checks that the shards are of the same scenario and grid, that together
+//! they hold every run once (a run in two shards must have the same cells),
+//! and writes the folder an unsharded sweep writes, byte for byte. A shard
+//! resumes like a sweep (`--shard K/N --resume`). With no cluster engine:
+//! `for k in 0 1 2 3; do v2x sweep --shard $k/4 --out s$k ...; done`, then
+//! `v2x sweep merge s0 s1 s2 s3 --out DIR`.
+//!
 //! # `results.csv`
 //!
 //! `run` (grid index), one column per varied parameter (a value axis: its
@@ -76,13 +88,17 @@ pub use one_run::LINK_STATS_DOC;
 
 /// Arguments of `v2x sweep`.
 #[derive(Debug, clap::Args)]
+#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
 pub struct SweepArgs {
+    /// `v2x sweep merge`: shards into one sweep.
+    #[command(subcommand)]
+    pub command: Option<SweepCommand>,
     /// Scenario file (TOML).
-    #[arg(long)]
-    pub scenario: PathBuf,
+    #[arg(long, required = true)]
+    pub scenario: Option<PathBuf>,
     /// Grid file (TOML): `seeds`, `[axes]`, optional `[[cases.NAME]]` and `[plot]`.
-    #[arg(long)]
-    pub grid: PathBuf,
+    #[arg(long, required = true)]
+    pub grid: Option<PathBuf>,
     /// Output folder. Default: `out/sweep-<grid file stem>/`.
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -100,6 +116,66 @@ pub struct SweepArgs {
     /// grid files; the results are the bytes an uninterrupted sweep writes.
     #[arg(long)]
     pub resume: bool,
+    /// Run only shard K of N (the runs numbered K modulo N, K from 0) and
+    /// leave them in the folder's journal for `v2x sweep merge`.
+    #[arg(long, value_name = "K/N", value_parser = parse_shard)]
+    pub shard: Option<Shard>,
+}
+
+/// What `v2x sweep` can do besides sweeping.
+#[derive(Debug, clap::Subcommand)]
+pub enum SweepCommand {
+    /// Merge the shards of a sweep (`--shard K/N`) into the folder the
+    /// unsharded sweep writes, byte for byte.
+    Merge(MergeArgs),
+}
+
+/// `--shard K/N`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Shard {
+    /// This shard, from 0.
+    pub index: usize,
+    /// How many.
+    pub count: usize,
+}
+
+impl Shard {
+    /// Whether run `run` is in this shard.
+    pub fn holds(&self, run: usize) -> bool {
+        run % self.count == self.index
+    }
+}
+
+fn parse_shard(s: &str) -> Result<Shard, String> {
+    let (k, n) = s
+        .split_once('/')
+        .ok_or_else(|| format!("{s:?}: expected K/N, e.g. 0/4"))?;
+    let k: usize = k
+        .trim()
+        .parse()
+        .map_err(|_| format!("{s:?}: K is not a number"))?;
+    let n: usize = n
+        .trim()
+        .parse()
+        .map_err(|_| format!("{s:?}: N is not a number"))?;
+    if n == 0 || k >= n {
+        return Err(format!("{s:?}: need 0 <= K < N"));
+    }
+    Ok(Shard { index: k, count: n })
+}
+
+/// Arguments of `v2x sweep merge`.
+#[derive(Debug, clap::Args)]
+pub struct MergeArgs {
+    /// The shards' output folders (`v2x sweep --shard K/N --out DIR`).
+    #[arg(required = true)]
+    pub shards: Vec<PathBuf>,
+    /// Where to write the merged sweep.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Do not draw the figures.
+    #[arg(long)]
+    pub no_plot: bool,
 }
 
 /// Runs the whole grid on `scenario_text` with `jobs` threads; `progress`
@@ -119,6 +195,7 @@ pub fn run_sweep(
         jobs,
         progress,
         &mut done,
+        |_| true,
         |_, _| Ok(()),
     )?;
     Ok(assemble(grid, &base, base_seed, &done))
@@ -137,9 +214,11 @@ fn check_grid(scenario_text: &str, grid: &Grid) -> anyhow::Result<(Scenario, u64
     Ok((base, base_seed))
 }
 
-/// Runs every run of the grid not in `done` on `jobs` threads, handing each
-/// one's cells to `record` as it finishes (from the worker threads, in
-/// completion order), then adds them to `done`. Returns how many ran.
+/// Runs every run of the grid that `keep` selects (a shard's, or all) and
+/// `done` lacks on `jobs` threads, handing each one's cells to `record` as
+/// it finishes (from the worker threads, in completion order), then adds
+/// them to `done`. Returns how many ran.
+#[allow(clippy::too_many_arguments)] // private; every caller names each one
 fn run_missing(
     scenario_text: &str,
     grid: &Grid,
@@ -147,10 +226,13 @@ fn run_missing(
     jobs: usize,
     progress: bool,
     done: &mut BTreeMap<usize, Cells>,
+    keep: impl Fn(usize) -> bool,
     record: impl Fn(usize, &Cells) -> anyhow::Result<()> + Sync,
 ) -> anyhow::Result<usize> {
     let total = grid.runs();
-    let missing: Vec<usize> = (0..total).filter(|r| !done.contains_key(r)).collect();
+    let missing: Vec<usize> = (0..total)
+        .filter(|r| keep(*r) && !done.contains_key(r))
+        .collect();
     let bar = if progress {
         indicatif::ProgressBar::new(total as u64)
     } else {
@@ -259,16 +341,21 @@ fn assemble(
 }
 
 /// `v2x sweep`.
-pub fn execute(args: SweepArgs) -> anyhow::Result<()> {
-    let scenario_text = std::fs::read_to_string(&args.scenario)
-        .with_context(|| format!("cannot read scenario {}", args.scenario.display()))?;
-    let grid_text = std::fs::read_to_string(&args.grid)
-        .with_context(|| format!("cannot read grid {}", args.grid.display()))?;
+pub fn execute(mut args: SweepArgs) -> anyhow::Result<()> {
+    if let Some(SweepCommand::Merge(m)) = args.command.take() {
+        return merge(m);
+    }
+    let (Some(scenario_path), Some(grid_path)) = (args.scenario.clone(), args.grid.clone()) else {
+        anyhow::bail!("v2x sweep needs --scenario and --grid");
+    };
+    let scenario_text = std::fs::read_to_string(&scenario_path)
+        .with_context(|| format!("cannot read scenario {}", scenario_path.display()))?;
+    let grid_text = std::fs::read_to_string(&grid_path)
+        .with_context(|| format!("cannot read grid {}", grid_path.display()))?;
     let grid = Grid::parse(&grid_text, args.force)
-        .with_context(|| format!("in {}", args.grid.display()))?;
+        .with_context(|| format!("in {}", grid_path.display()))?;
     let out = args.out.clone().unwrap_or_else(|| {
-        let stem = args
-            .grid
+        let stem = grid_path
             .file_stem()
             .map_or_else(|| "grid".into(), |s| s.to_string_lossy().into_owned());
         Path::new("out").join(format!("sweep-{stem}"))
@@ -277,7 +364,7 @@ pub fn execute(args: SweepArgs) -> anyhow::Result<()> {
         .jobs
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, usize::from));
     let (base, base_seed) = check_grid(&scenario_text, &grid)
-        .with_context(|| format!("sweeping {}", args.scenario.display()))?;
+        .with_context(|| format!("sweeping {}", scenario_path.display()))?;
     std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
     let total = grid.runs();
     let fp = journal::fingerprint(&scenario_text, &grid_text);
@@ -303,21 +390,104 @@ pub fn execute(args: SweepArgs) -> anyhow::Result<()> {
         jobs,
         true,
         &mut done,
+        |run| args.shard.is_none_or(|s| s.holds(run)),
         |run, cells| journal.append(run, cells),
     )
-    .with_context(|| format!("sweeping {}", args.scenario.display()))?;
+    .with_context(|| format!("sweeping {}", scenario_path.display()))?;
     let elapsed = start.elapsed().as_secs_f64();
-    let (table, manifest) = assemble(&grid, &base, base_seed, &done);
-    results::write_dir(&out, &table, &manifest)?;
+    if let Some(s) = args.shard {
+        println!(
+            "shard {}/{}: {ran} runs in {elapsed:.2} s, {} of the grid's {total} in {}; \
+             merge the shards with `v2x sweep merge DIR... --out DIR`",
+            s.index,
+            s.count,
+            done.len(),
+            out.join(JOURNAL).display()
+        );
+        return Ok(());
+    }
+    finish(&out, &grid, &base, base_seed, &done, !args.no_plot)?;
     journal.remove()?;
     println!(
         "{ran} runs in {elapsed:.2} s ({:.1} runs/s, {jobs} jobs); results in {}",
         ran as f64 / elapsed.max(1e-9),
         out.join(results::RESULTS_CSV).display()
     );
-    if !args.no_plot {
-        let figures = crate::plot::plot_dir(&out, &PlotSpec::default())?;
+    Ok(())
+}
+
+/// Writes the results of a whole sweep (and its figures) to `out`.
+fn finish(
+    out: &Path,
+    grid: &Grid,
+    base: &Scenario,
+    base_seed: u64,
+    done: &BTreeMap<usize, Cells>,
+    plot: bool,
+) -> anyhow::Result<()> {
+    let (table, manifest) = assemble(grid, base, base_seed, done);
+    results::write_dir(out, &table, &manifest)?;
+    if plot {
+        let figures = crate::plot::plot_dir(out, &PlotSpec::default())?;
         println!("{} figures in {}", figures, out.display());
     }
+    Ok(())
+}
+
+/// `v2x sweep merge`: the shards' journals into the folder an unsharded
+/// sweep writes (module docs, "Shards").
+pub fn merge(args: MergeArgs) -> anyhow::Result<()> {
+    let read = |dir: &Path, name: &str| {
+        let path = dir.join(name);
+        std::fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))
+    };
+    let first = &args.shards[0];
+    let scenario_text = read(first, "scenario.toml")?;
+    let grid_text = read(first, "grid.toml")?;
+    let grid = Grid::parse(&grid_text, true).with_context(|| format!("in {}", first.display()))?;
+    let base = Scenario::from_toml_str(&scenario_text, &[]).context("the scenario")?;
+    let base_seed = grid.base_seed.unwrap_or(base.run.seed);
+    let fp = journal::fingerprint(&scenario_text, &grid_text);
+    let total = grid.runs();
+    let mut done: BTreeMap<usize, Cells> = BTreeMap::new();
+    for dir in &args.shards {
+        if read(dir, "scenario.toml")? != scenario_text || read(dir, "grid.toml")? != grid_text {
+            anyhow::bail!(
+                "{} is a shard of another sweep than {} (scenario or grid differ)",
+                dir.display(),
+                first.display()
+            );
+        }
+        for (run, cells) in Journal::read(dir, &fp, total)? {
+            match done.get(&run) {
+                Some(prev) if *prev != cells => anyhow::bail!(
+                    "run {run} differs between the shards ({} and another)",
+                    dir.display()
+                ),
+                Some(_) => {}
+                None => {
+                    done.insert(run, cells);
+                }
+            }
+        }
+    }
+    let missing: Vec<usize> = (0..total).filter(|r| !done.contains_key(r)).collect();
+    if let Some(first_missing) = missing.first() {
+        anyhow::bail!(
+            "the shards hold {} of the grid's {total} runs; missing {} runs, the first run {first_missing}",
+            done.len(),
+            missing.len()
+        );
+    }
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("cannot create {}", args.out.display()))?;
+    write_atomic(&args.out.join("grid.toml"), grid_text.as_bytes())?;
+    write_atomic(&args.out.join("scenario.toml"), scenario_text.as_bytes())?;
+    finish(&args.out, &grid, &base, base_seed, &done, !args.no_plot)?;
+    println!(
+        "merged {} shards: {total} runs; results in {}",
+        args.shards.len(),
+        args.out.join(results::RESULTS_CSV).display()
+    );
     Ok(())
 }
