@@ -10,7 +10,8 @@
 #
 # FUZZ_SECONDS: time cap per target (default 60; the run counts below
 # normally end a target first). FUZZ_BUDGET: seconds for
-# the whole phase, builds included (default 480); targets get less time
+# the whole phase, builds included (default 780: seven targets after a build
+# of four to six minutes on a fresh 2-core machine); targets get less time
 # when the build ate into it.
 set -uo pipefail
 cd "$(dirname "$0")"
@@ -25,7 +26,7 @@ declare -A RUNS=([uper_decode]=350000 [uper_roundtrip]=300000 [wsmp_dot2]=240000
 SEED=${FUZZ_SEED:-1}
 SCALE=${FUZZ_RUNS_SCALE:-1}
 SECONDS_PER_TARGET=${FUZZ_SECONDS:-60}
-BUDGET=${FUZZ_BUDGET:-480}
+BUDGET=${FUZZ_BUDGET:-780}
 export RUSTC_BOOTSTRAP=1
 started=$(date +%s)
 logs=$(mktemp -d)
