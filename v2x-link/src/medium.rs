@@ -16,6 +16,13 @@
 //! access, occupies the air for its airtime, and is decided at each receiver
 //! when it ends, against every transmission that overlapped it there.
 //!
+//! A node added with [`Medium::add_transmit_only`] needs nothing from the
+//! others (issue 17: background cars with no DSH and no display): no frame
+//! is offered to it, so it costs nothing as a receiver; with
+//! `model = "channel"` it still senses the channel (carrier sense, channel
+//! busy ratio) from each frame's mean power (no fading draw, no radio model
+//! state).
+//!
 //! Sans-IO, as the rest of the link: `transmit(now, frame)`, then
 //! `poll_timeout()` for the next delivery time and `poll_delivery(now)` until
 //! it returns `None`.
@@ -99,6 +106,8 @@ struct Node {
     cell: Cell,
     model: RadioModel,
     pending: DeliveryQueue<Due>,
+    /// Frames are offered to it ([`Medium::add_transmit_only`] if not).
+    listens: bool,
 }
 
 type Cell = (i64, i64);
@@ -126,6 +135,9 @@ pub struct Medium {
     nodes: Vec<Node>,
     index: HashMap<NodeId, usize>,
     grid: HashMap<Cell, Vec<usize>>,
+    /// The same for the nodes that listen.
+    listening: HashMap<Cell, Vec<usize>>,
+    listeners: usize,
     /// `(due, scheduling order, receiver slot, order in the receiver's
     /// queue)` of every delivery scheduled, across receivers. An entry whose
     /// frame its receiver's queue dropped is skipped when it comes up (its
@@ -169,6 +181,8 @@ impl Medium {
             nodes: Vec::new(),
             index: HashMap::new(),
             grid: HashMap::new(),
+            listening: HashMap::new(),
+            listeners: 0,
             due: BinaryHeap::new(),
             order: 0,
             frames: Vec::new(),
@@ -201,6 +215,22 @@ impl Medium {
 
     /// Adds a node at `position`.
     pub fn add_node(&mut self, id: NodeId, position: GeoPos) -> Result<(), MediumError> {
+        self.insert_node(id, position, true)
+    }
+
+    /// Adds a node at `position` that transmits but is offered no frame
+    /// (module docs): it is neither a receiver in [`MediumStats`] nor a
+    /// `beyond_cutoff` loss.
+    pub fn add_transmit_only(&mut self, id: NodeId, position: GeoPos) -> Result<(), MediumError> {
+        self.insert_node(id, position, false)
+    }
+
+    fn insert_node(
+        &mut self,
+        id: NodeId,
+        position: GeoPos,
+        listens: bool,
+    ) -> Result<(), MediumError> {
         if self.index.contains_key(&id) {
             return Err(MediumError::DuplicateNode(id));
         }
@@ -213,11 +243,16 @@ impl Medium {
             cell,
             model,
             pending: DeliveryQueue::new(self.limits),
+            listens,
         });
         self.index.insert(id, slot);
         self.grid.entry(cell).or_default().push(slot);
+        if listens {
+            self.listening.entry(cell).or_default().push(slot);
+            self.listeners += 1;
+        }
         if let Some(ch) = &mut self.channel {
-            ch.add_node(id);
+            ch.add_node(id, listens);
         }
         Ok(())
     }
@@ -228,10 +263,17 @@ impl Medium {
         let cell = self.cell_of(&position);
         let old = self.nodes[slot].cell;
         if old != cell {
-            if let Some(members) = self.grid.get_mut(&old) {
-                members.retain(|s| *s != slot);
+            let grids = if self.nodes[slot].listens {
+                [Some(&mut self.grid), Some(&mut self.listening)]
+            } else {
+                [Some(&mut self.grid), None]
+            };
+            for grid in grids.into_iter().flatten() {
+                if let Some(members) = grid.get_mut(&old) {
+                    members.retain(|s| *s != slot);
+                }
+                grid.entry(cell).or_default().push(slot);
             }
-            self.grid.entry(cell).or_default().push(slot);
             self.nodes[slot].cell = cell;
         }
         self.nodes[slot].position = position;
@@ -243,21 +285,28 @@ impl Medium {
         self.index.get(&id).map(|s| self.nodes[*s].position)
     }
 
-    /// The slots of the nodes in the 3 x 3 grid cells around `pos` (every
-    /// node when the range is unbounded), in slot order.
-    fn candidates(&self, pos: &GeoPos) -> Vec<usize> {
+    /// The slots of the nodes (of the listening nodes only, if
+    /// `listening`) in the 3 x 3 grid cells around `pos` (every such node
+    /// when the range is unbounded), in slot order.
+    fn candidates(&self, pos: &GeoPos, listening: bool) -> Vec<usize> {
         let (cx, cy) = self.cell_of(pos);
         let mut candidates: Vec<usize> = Vec::new();
+        let grid = if listening {
+            &self.listening
+        } else {
+            &self.grid
+        };
         if self.cell_m.is_some() {
             for dx in -1..=1 {
                 for dy in -1..=1 {
-                    if let Some(members) = self.grid.get(&(cx + dx, cy + dy)) {
+                    if let Some(members) = grid.get(&(cx + dx, cy + dy)) {
                         candidates.extend_from_slice(members);
                     }
                 }
             }
         } else {
-            candidates.extend(0..self.nodes.len());
+            candidates
+                .extend((0..self.nodes.len()).filter(|&s| !listening || self.nodes[s].listens));
         }
         candidates.sort_unstable();
         candidates
@@ -340,8 +389,9 @@ impl Medium {
         let meta = &at_wire_resolution(&tx.meta);
         let sender_slot = self.index.get(&meta.sender).copied();
         self.stats.transmitted += 1;
-        let candidates = self.candidates(&meta.position);
-        let others = self.nodes.len() - usize::from(sender_slot.is_some());
+        let candidates = self.candidates(&meta.position, true);
+        let others =
+            self.listeners - usize::from(sender_slot.is_some_and(|s| self.nodes[s].listens));
         let offered = candidates
             .iter()
             .filter(|s| Some(**s) != sender_slot)
@@ -548,6 +598,40 @@ mod tests {
             "node 5, never considered"
         );
         assert_eq!(s.considered, 60);
+    }
+
+    #[test]
+    fn a_transmit_only_node_gets_nothing_and_is_no_receiver_in_the_counts() {
+        let o = GeoPos::new(40.0, -83.0);
+        let mut m = Medium::new(&config(), 1, Instant::ZERO, o).unwrap();
+        m.add_node(NodeId(1), o).unwrap();
+        m.add_transmit_only(NodeId(2), o.offset(100.0, 0.0, 0.0))
+            .unwrap();
+        m.add_node(NodeId(3), o.offset(200.0, 0.0, 0.0)).unwrap();
+        m.add_node(NodeId(4), o.offset(5000.0, 0.0, 0.0)).unwrap();
+        let t = Instant::from_millis(1);
+        assert_eq!(m.transmit(t, &frame(1, 0, t, o)), 1, "to 3 only");
+        let p2 = o.offset(100.0, 0.0, 0.0);
+        assert_eq!(m.transmit(t, &frame(2, 0, t, p2)), 2, "to 1 and 3");
+        // It moves cells and still hears nothing.
+        m.set_position(NodeId(2), o.offset(4900.0, 0.0, 0.0))
+            .unwrap();
+        assert_eq!(
+            m.transmit(t, &frame(4, 0, t, o.offset(5000.0, 0.0, 0.0))),
+            0
+        );
+        let mut got = Vec::new();
+        while let Some(t) = m.poll_timeout() {
+            while let Some(d) = m.poll_delivery(t) {
+                got.push((d.info.sender.0, d.rx.0));
+            }
+        }
+        got.sort_unstable();
+        assert_eq!(got, [(1, 3), (2, 1), (2, 3)]);
+        let s = m.stats();
+        assert_eq!(s.considered, 3);
+        // Node 4 beyond the cut-off for frames 1 and 2; 1 and 3 for 4's.
+        assert_eq!(s.dropped.get(LinkDrop::BeyondCutoff), 4, "{}", s.dropped);
     }
 
     #[test]

@@ -330,3 +330,132 @@ fn same_seed_same_channel() {
     assert_ne!(a.0, run(6).0);
     assert!(a.1.contains("\"collision\""), "{}", a.1);
 }
+
+#[test]
+fn a_transmit_only_node_is_offered_nothing_but_still_senses_and_collides() {
+    // B (2) only transmits: the hidden-terminal geometry with a sensing
+    // pair, and B 100 m from A.
+    let mut m = Medium::new(&channel(), 1, Instant::ZERO, origin()).unwrap();
+    m.add_node(NodeId(1), origin().offset(0.0, -100.0, 0.0))
+        .unwrap();
+    m.add_transmit_only(NodeId(2), origin()).unwrap();
+    m.add_node(NodeId(3), origin().offset(0.0, 100.0, 0.0))
+        .unwrap();
+    // A and B start together: C gets neither (collision), B nothing.
+    send(&mut m, 1, 0, T1);
+    send(&mut m, 2, 0, T1);
+    let got = drain(&mut m);
+    assert!(got.iter().all(|d| d.0 != 2), "{got:?}");
+    assert!(!got.iter().any(|d| d.0 == 3), "{got:?}");
+    let s = m.stats();
+    // A's frame at C and B's at A and C: three collisions, A half-duplex
+    // for B's frame; nothing counted for B as a receiver.
+    assert_eq!(s.dropped.by_name("collision"), 2, "{}", s.dropped);
+    assert_eq!(s.dropped.by_name("half_duplex"), 1, "{}", s.dropped);
+    assert_eq!(s.considered, 3, "A's frame at C, B's at A and C");
+    // B handed a frame 50 µs into A's defers on its carrier sense: both
+    // reach C, B's after A's end.
+    let air = airtime_us(WSM, 6.0).unwrap();
+    let t2 = Instant::from_millis(50);
+    send(&mut m, 1, 1, t2);
+    send(&mut m, 2, 1, t2 + std::time::Duration::from_micros(50));
+    let at_c: BTreeMap<u32, Instant> = drain(&mut m)
+        .into_iter()
+        .filter(|d| d.0 == 3)
+        .map(|d| (d.1, d.3))
+        .collect();
+    assert_eq!(at_c.len(), 2, "{at_c:?}");
+    assert!(at_c[&2].micros() - air >= t2.micros() + air);
+    // B's busy ratio counts A's frames (windows of 100 ms: close the first).
+    let _ = m.poll_delivery(Instant::from_millis(200));
+    let rep = m.stats_with_channel().channel.unwrap();
+    let b = rep.nodes.iter().find(|n| n.id == 2).unwrap();
+    assert_eq!(b.sent, 2);
+    assert_eq!(b.cbr_windows, 0, "not measured for a transmit-only node");
+}
+
+/// `n` nodes uniformly within 600 m of the origin (ids 1..=n), each at
+/// 10 Hz from a seeded phase for 2 s, fading off; the nodes `deaf` picks are
+/// transmit-only. Returns every delivery (rx, sender, seq, at) and each
+/// node's (id, sent, access delay mean and p99).
+#[allow(clippy::type_complexity)]
+fn contention(
+    n: u32,
+    seed: u64,
+    deaf: impl Fn(u32) -> bool,
+) -> (
+    Vec<(u32, u32, u32, Instant)>,
+    Vec<(u32, u64, Option<f64>, Option<f64>)>,
+) {
+    use rand::{Rng, SeedableRng};
+    let mut m = Medium::new(&channel(), seed, Instant::ZERO, origin()).unwrap();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let mut sends: Vec<(u64, u32, u32)> = Vec::new();
+    for id in 1..=n {
+        let r = 600.0 * rng.gen::<f64>().sqrt();
+        let a = std::f64::consts::TAU * rng.gen::<f64>();
+        let pos = origin().offset(r * a.cos(), r * a.sin(), 0.0);
+        if deaf(id) {
+            m.add_transmit_only(NodeId(id), pos).unwrap();
+        } else {
+            m.add_node(NodeId(id), pos).unwrap();
+        }
+        let phase = rng.gen_range(0..100_000u64);
+        sends.extend((0..20u32).map(|i| (u64::from(i) * 100_000 + phase, id, i)));
+    }
+    sends.sort_unstable();
+    let mut got = Vec::new();
+    for (t, id, seq) in sends {
+        let t = Instant::from_micros(t);
+        while let Some(next) = m.poll_timeout() {
+            if next > t {
+                break;
+            }
+            while let Some(d) = m.poll_delivery(next) {
+                got.push((d.rx.0, d.info.sender.0, d.info.seq, d.info.at));
+            }
+        }
+        send(&mut m, id, seq, t);
+    }
+    got.extend(drain(&mut m));
+    let nodes = m
+        .stats_with_channel()
+        .channel
+        .unwrap()
+        .nodes
+        .iter()
+        .map(|c| (c.id, c.sent, c.access_delay_ms_mean, c.access_delay_ms_p99))
+        .collect();
+    (got, nodes)
+}
+
+#[test]
+fn transmit_only_nodes_access_the_channel_as_if_they_sensed_every_frame() {
+    // With fading off a listener senses each frame at its mean power, as a
+    // transmit-only node does: making every other node transmit-only must
+    // change no frame's timing and no access delay, only who is offered
+    // frames. 300 nodes at 10 Hz: busy enough that nodes defer and collide.
+    for seed in [1, 2] {
+        let (all, all_nodes) = contention(300, seed, |_| false);
+        let (half, half_nodes) = contention(300, seed, |id| id % 2 == 0);
+        assert_eq!(all_nodes, half_nodes, "seed {seed}");
+        let deferred = all_nodes.iter().filter(|n| n.3.unwrap() > 0.0).count();
+        let collided = all.len();
+        eprintln!("seed {seed}: {deferred} nodes ever deferred, {collided} deliveries");
+        assert!(deferred > 50, "seed {seed}: {deferred} nodes ever deferred");
+        // (In delivery order, ties between receivers aside.)
+        let mut kept: Vec<_> = all.into_iter().filter(|d| d.0 % 2 == 1).collect();
+        let mut half = half;
+        assert!(half.iter().all(|d| d.0 % 2 == 1));
+        kept.sort_by_key(|d| (d.3, d.0, d.1, d.2));
+        half.sort_by_key(|d| (d.3, d.0, d.1, d.2));
+        let first = kept.iter().zip(&half).position(|(a, b)| a != b);
+        assert_eq!(
+            kept.len(),
+            half.len(),
+            "seed {seed}: first difference at {first:?}: {:?}",
+            first.map(|i| (kept[i], half[i]))
+        );
+        assert_eq!(kept, half, "seed {seed}");
+    }
+}

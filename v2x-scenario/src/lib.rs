@@ -27,7 +27,7 @@ pub use overrides::{apply_set, SetError};
 pub use schema::{
     Bottleneck, BottleneckKind, Detection, DetectionSource, DshTable, Ego, Gilbert, Jitter,
     LinkConfig, LinkModel, Outage, PairOverride, Queue, Road, Rsu, Run, Scenario, Traffic,
-    TrafficEngine, Uav,
+    TrafficEngine, TrafficReceive, Uav,
 };
 pub use security::{AttackKind, Attacker, SecurityMode, SecurityTable};
 pub use sends::{MessageKind, Sends};

@@ -369,6 +369,9 @@ pub struct Traffic {
     pub id_base: u32,
     /// BSM period (ms).
     pub tx_interval_ms: u64,
+    /// What the cars do with what they hear.
+    #[serde(skip_serializing_if = "TrafficReceive::is_decode")]
+    pub receive: TrafficReceive,
     /// SUMO: lanes of the freeway upstream of the bottleneck.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub lanes: Option<u32>,
@@ -401,6 +404,27 @@ pub struct Traffic {
     /// of the bottleneck (or of `to_m` without one).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub boq_reference_m: Option<f64>,
+}
+
+/// What `[traffic]`'s cars do with the frames around them.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum TrafficReceive {
+    /// Every frame the link delivers is decoded and counted, as a real OBU
+    /// would (the cost grows with the square of the cars in range).
+    #[default]
+    Decode,
+    /// The cars need nothing from others (no DSH, no display): the link
+    /// delivers them nothing and they decode nothing. They still transmit
+    /// and, on `link.model = "channel"`, still sense the channel (their
+    /// carrier sense, collisions and channel busy ratio are unchanged).
+    None,
+}
+
+impl TrafficReceive {
+    fn is_decode(&self) -> bool {
+        *self == TrafficReceive::Decode
+    }
 }
 
 /// Where `[traffic]`'s vehicles come from.
@@ -489,6 +513,7 @@ impl Default for Traffic {
             start_m: 0.0,
             id_base: 1000,
             tx_interval_ms: 100,
+            receive: TrafficReceive::Decode,
             lanes: None,
             demand_veh_per_h: None,
             from_m: None,

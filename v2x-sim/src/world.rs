@@ -27,7 +27,7 @@ use rsu_emulator::{SenderNode, SenderParams};
 use v2x_link::medium::MediumError;
 use v2x_link::pcap::{PcapError, PcapTap, WsmPcapWriter};
 use v2x_link::{GeoPos, Instant, Medium, MediumStats, Node, NodeId, RadioModel, Transmit};
-use v2x_scenario::Scenario;
+use v2x_scenario::{Scenario, TrafficReceive};
 
 use crate::attacker::{AttackerNode, AttackerReport};
 use crate::keys::{Keys, KeysError};
@@ -85,6 +85,16 @@ struct SumoCars {
     by_id: HashMap<String, Option<usize>>,
     summary: SumoSummary,
     meter: TrafficMeter,
+}
+
+/// Puts a background car on the medium: as a receiver, or as a node that
+/// only transmits (`traffic.receive = "none"`).
+fn add_car(medium: &mut Medium, car: &BackgroundVehicle, listens: bool) -> Result<(), MediumError> {
+    if listens {
+        medium.add_node(car.id(), car.position())
+    } else {
+        medium.add_transmit_only(car.id(), car.position())
+    }
 }
 
 impl SumoCars {
@@ -290,8 +300,12 @@ impl World {
         let traffic = BackgroundVehicle::platoon_with(scenario, epoch, |k| keys.car(k));
         let mut traffic_index = HashMap::new();
         let mut traffic_timers = BinaryHeap::new();
+        let listens = scenario
+            .traffic
+            .as_ref()
+            .is_none_or(|t| t.receive == TrafficReceive::Decode);
         for (k, car) in traffic.iter().enumerate() {
-            medium.add_node(car.id(), car.position())?;
+            add_car(&mut medium, car, listens)?;
             traffic_index.insert(car.id(), k);
             traffic_timers.extend(car.poll_timeout().map(|t| Reverse((t, k))));
         }
@@ -474,7 +488,8 @@ impl World {
                     });
                     let slot = match slot {
                         Some((car, k)) => {
-                            self.medium.add_node(car.id(), car.position())?;
+                            let listens = traffic_table.receive == TrafficReceive::Decode;
+                            add_car(&mut self.medium, &car, listens)?;
                             self.traffic_index.insert(car.id(), k);
                             self.traffic_timers
                                 .extend(car.poll_timeout().map(|t| Reverse((t, k))));

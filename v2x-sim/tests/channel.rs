@@ -1,7 +1,8 @@
 //! `link.model = "channel"` in the world: scenarios/quick.toml on the shared
 //! channel reports each node's busy ratio and access delay in
 //! `metrics.json`, byte for byte the same for the same seed; the default
-//! models' reports have no `channel` section.
+//! models' reports have no `channel` section. Background cars that receive
+//! nothing (`traffic.receive = "none"`) change nothing for the ego.
 
 use std::path::PathBuf;
 
@@ -10,7 +11,14 @@ use v2x_scenario::Scenario;
 use v2x_sim::run_profile;
 
 fn quick(sets: &[&str]) -> String {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenarios/quick.toml");
+    run("quick.toml", sets)
+}
+
+/// `metrics.json` of `scenarios/<name>` with `sets`.
+fn run(name: &str, sets: &[&str]) -> String {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../scenarios")
+        .join(name);
     let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
     let s = Scenario::load(&path, &sets).unwrap();
     run_profile(&s, Profile::SingleSigmoid, false)
@@ -46,4 +54,50 @@ fn channel_runs_report_busy_ratio_and_reproduce() {
         !plain.contains("\"channel\""),
         "unit-disk has no channel section"
     );
+}
+
+#[test]
+fn background_cars_that_receive_nothing_change_nothing_for_the_ego() {
+    let base = ["traffic.vehicles=30", "run.duration_s=8"];
+    let go = |extra: &[&str]| {
+        let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenarios/scale.toml");
+        let sets: Vec<String> = base.iter().chain(extra).map(|s| s.to_string()).collect();
+        let s = Scenario::load(&path, &sets).unwrap();
+        let r = run_profile(&s, Profile::SingleSigmoid, false).unwrap();
+        let cars = r.emulation.as_ref().unwrap().traffic.clone().unwrap();
+        let v: serde_json::Value =
+            serde_json::from_str(&r.report().to_json_pretty().unwrap()).unwrap();
+        (v, cars)
+    };
+    for model in [&[][..], &["link.model=channel"][..]] {
+        let (decode, decode_cars) = go(model);
+        let (none, none_cars) = go(&[model, &["traffic.receive=none"][..]].concat());
+        let (dl, nl) = (&decode["link"], &none["link"]);
+        assert_eq!(dl["transmitted"], nl["transmitted"], "{model:?}");
+        assert_eq!(decode_cars.bsm_sent, none_cars.bsm_sent);
+        // 30 cars hear each other in the first run only.
+        let (dd, nd) = (
+            dl["delivered"].as_u64().unwrap(),
+            nl["delivered"].as_u64().unwrap(),
+        );
+        assert!(dd > 30 * 29 * 50, "{model:?}: {dd}");
+        assert!(nd * 10 < dd, "{model:?}: {nd} of {dd}");
+        assert!(
+            nl["considered"].as_u64().unwrap() * 10 < dl["considered"].as_u64().unwrap(),
+            "{model:?}"
+        );
+        assert_eq!(none_cars.received, 0, "{model:?}");
+        if model.is_empty() {
+            assert_eq!(decode_cars.received, dd - nd);
+            // Unit-disk decides each pair alone: the ego, RSU and their
+            // outcome are the same frame for frame.
+            assert_eq!(decode["metrics"], none["metrics"]);
+            assert_eq!(decode["messages"], none["messages"]);
+        } else {
+            // On the channel the cars still contend: the ego heard its RSU.
+            let ch = &nl["channel"]["nodes"];
+            assert_eq!(ch.as_array().unwrap().len(), 32, "RSU, ego and 30 cars");
+            assert!(none["messages"]["received"].as_u64().unwrap() > 0);
+        }
+    }
 }

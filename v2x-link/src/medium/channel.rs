@@ -32,6 +32,17 @@
 //!   scheduling order) run in time order as the medium is polled, so the
 //!   outcome depends on the seed alone.
 //!
+//! A transmit-only node ([`Medium::add_transmit_only`]) is offered no frame
+//! and senses lazily: only while it is *active* (a frame queued or on air,
+//! or its post-backoff still counting) does it take part in the frames'
+//! starts and ends, with each frame's mean power (no fading draw). When it
+//! becomes active its carrier-sense state (busy or idle, since when) is
+//! rebuilt from the on-air list, which keeps frames for at least AIFS + a
+//! slot after their end, so an idle node's state is what sensing every
+//! frame would have given. Its busy ratio is not measured
+//! (`cbr_windows` 0). So a car that only sends costs the channel a few
+//! operations per frame of its own, not one per frame on air.
+//!
 //! The on-air list keeps only frames that can still overlap one on air (by
 //! start time, dropped once they ended a longest airtime ago); each frame
 //! holds only the nodes within the cut-off, sorted, so a receiver's view of
@@ -52,7 +63,7 @@ use crate::config::LinkConfig;
 use crate::counts::percentile;
 use crate::frame::{at_wire_resolution, HEADER_LEN};
 use crate::loss::LinkDrop;
-use crate::model::{channel_cutoff_m, Delivery, LossReason, DISTANCE_EPSILON_M};
+use crate::model::{channel_cutoff_m, mean_rx_power_dbm, Delivery, LossReason, DISTANCE_EPSILON_M};
 use crate::node::Transmit;
 use crate::types::{Instant, NodeId, TxMeta};
 
@@ -96,6 +107,28 @@ struct Mac {
     delays_us: Vec<u64>,
     sent: u64,
     rng: ChaCha8Rng,
+    /// Offered frames and sensing all the time (not transmit-only).
+    listens: bool,
+    /// Transmit-only: sensing now (module docs).
+    active: bool,
+    /// Transmit-only, while active: the frames on air it senses, with
+    /// their power and whether their preamble is decodable here.
+    sensing: Vec<(u64, f64, bool)>,
+}
+
+impl Mac {
+    /// A transmit-only node with nothing left to do on the channel: nothing
+    /// queued or on air, no start pending, its backoff counted out (it is
+    /// busy, so the count is up to date).
+    fn can_rest(&self) -> bool {
+        !self.listens
+            && self.active
+            && self.queue.is_empty()
+            && !self.transmitting
+            && self.scheduled.is_none()
+            && self.count_from.is_none()
+            && self.backoff.unwrap_or(0) == 0
+    }
 }
 
 #[derive(Debug)]
@@ -141,6 +174,8 @@ pub(super) struct ChannelState {
     max_airtime_us: u64,
     seed: u64,
     epoch: Instant,
+    /// Transmit-only nodes that are active (module docs).
+    active: Vec<usize>,
 }
 
 impl ChannelState {
@@ -165,10 +200,11 @@ impl ChannelState {
             max_airtime_us: 0,
             seed,
             epoch,
+            active: Vec::new(),
         }
     }
 
-    pub(super) fn add_node(&mut self, id: NodeId) {
+    pub(super) fn add_node(&mut self, id: NodeId, listens: bool) {
         // Its own stream: the key differs from the radio model's pairs'.
         let mut rng = ChaCha8Rng::seed_from_u64(self.seed ^ 0x6564_6361_2d6d_6163);
         rng.set_stream(u64::from(id.0));
@@ -190,6 +226,9 @@ impl ChannelState {
             delays_us: Vec::new(),
             sent: 0,
             rng,
+            listens,
+            active: false,
+            sensing: Vec::new(),
         });
     }
 
@@ -244,7 +283,9 @@ impl ChannelState {
                 mac.generation += 1;
             }
         } else {
-            mac.windows.add_busy(mac.busy_since.micros(), t.micros());
+            if mac.listens {
+                mac.windows.add_busy(mac.busy_since.micros(), t.micros());
+            }
             mac.idle_since = t;
             let from = t + us(aifs);
             mac.count_from = Some(from);
@@ -253,6 +294,26 @@ impl ChannelState {
                 self.schedule(slot, at);
             }
         }
+    }
+
+    /// How long a frame stays on the on-air list after its end (µs): as
+    /// long as it can overlap one on air, and at least AIFS + a slot, so a
+    /// transmit-only node that wakes up sees the end of every busy period
+    /// that could still defer it.
+    fn retention_us(&self) -> u64 {
+        self.max_airtime_us.max(self.params.aifs_us + SLOT_US)
+    }
+
+    /// Transmit-only node `slot` stops sensing.
+    fn rest(&mut self, slot: usize) {
+        let mac = &mut self.macs[slot];
+        mac.active = false;
+        mac.sensing.clear();
+        mac.on_air = 0;
+        mac.sensed_mw = 0.0;
+        mac.preambles = 0;
+        mac.backoff = None;
+        self.active.retain(|s| *s != slot);
     }
 
     /// The earliest event, dropping superseded starts.
@@ -286,6 +347,11 @@ impl Medium {
             self.channel_on_air(None, now, now, tx);
             return;
         };
+        if !self.nodes[slot].listens
+            && !self.channel.as_ref().expect("channel model").macs[slot].active
+        {
+            self.channel_wake(slot, now);
+        }
         let ch = self.channel.as_mut().expect("channel model");
         let aifs = ch.params.aifs_us;
         let tx = Transmit {
@@ -320,6 +386,93 @@ impl Medium {
             let b = ch.draw_backoff(slot);
             ch.macs[slot].backoff = Some(b);
         }
+    }
+
+    /// Transmit-only node `slot` becomes active at `now`: its carrier
+    /// sense is rebuilt from the frames on the on-air list within the
+    /// cut-off, in event order (ends before starts at the same instant),
+    /// as if it had sensed them all.
+    fn channel_wake(&mut self, slot: usize, now: Instant) {
+        let pos = self.nodes[slot].position;
+        let config = self.nodes[slot].model.config();
+        let ch = self.channel.as_mut().expect("channel model");
+        let (cutoff, cca, energy) = (ch.params.cutoff_m, ch.params.cca_dbm, ch.params.energy_mw);
+        // (time, END | START, air id, power, preamble, own)
+        let mut events: Vec<(Instant, u8, u64, f64, bool, bool)> = Vec::new();
+        for (k, a) in ch.air.iter().enumerate() {
+            let id = ch.air_base + k as u64;
+            let own = a.sender == slot;
+            let (p, pre) = if own {
+                (0.0, false)
+            } else {
+                let d = a.meta.position.distance_m(&pos);
+                if d > cutoff + DISTANCE_EPSILON_M {
+                    continue;
+                }
+                let dbm = mean_rx_power_dbm(config, a.meta.tx_power_dbm, d);
+                (mw(dbm), dbm >= cca)
+            };
+            if a.start <= now {
+                events.push((a.start, START, id, p, pre, own));
+            }
+            if a.end <= now {
+                events.push((a.end, END, id, p, pre, own));
+            }
+        }
+        events.sort_by_key(|e| (e.0, e.1, e.2));
+        let retention = ch.retention_us();
+        let aifs = ch.params.aifs_us;
+        let epoch = ch.epoch;
+        let mac = &mut ch.macs[slot];
+        let (mut on_air, mut sensed, mut preambles, mut own) = (0u32, 0.0f64, 0u32, 0u32);
+        let mut busy = false;
+        let mut busy_since = now;
+        let mut idle_since = Instant(now.micros().saturating_sub(retention)).max(epoch);
+        for &(t, kind, _, p, pre, is_own) in &events {
+            match (is_own, kind == START) {
+                (true, true) => own += 1,
+                (true, false) => own -= 1,
+                (false, true) => {
+                    on_air += 1;
+                    sensed += p;
+                    preambles += u32::from(pre);
+                }
+                (false, false) => {
+                    on_air -= 1;
+                    sensed -= p;
+                    preambles -= u32::from(pre);
+                }
+            }
+            if on_air == 0 {
+                sensed = 0.0;
+            }
+            let now_busy = own > 0 || preambles > 0 || sensed >= energy;
+            if now_busy != busy {
+                busy = now_busy;
+                if busy {
+                    busy_since = t;
+                } else {
+                    idle_since = t;
+                }
+            }
+        }
+        mac.sensing = events
+            .iter()
+            .filter(|e| e.1 == START && !e.5)
+            .filter(|e| !events.iter().any(|x| x.1 == END && x.2 == e.2))
+            .map(|e| (e.2, e.3, e.4))
+            .collect();
+        mac.on_air = on_air;
+        mac.sensed_mw = sensed;
+        mac.preambles = preambles;
+        mac.busy = busy;
+        mac.busy_since = busy_since;
+        mac.idle_since = idle_since;
+        mac.count_from = (!busy).then(|| idle_since + us(aifs));
+        mac.backoff = None;
+        mac.scheduled = None;
+        mac.active = true;
+        ch.active.push(slot);
     }
 
     /// The earliest channel event, if any.
@@ -385,7 +538,7 @@ impl Medium {
         let airtime = airtime_us(tx.wsm.len(), rate).expect("validated data rate");
         let end = t + us(airtime);
         let meta = tx.meta;
-        let candidates = self.candidates(&meta.position);
+        let candidates = self.candidates(&meta.position, true);
         let mut rx = Vec::with_capacity(candidates.len());
         for slot in candidates {
             if Some(slot) == sender {
@@ -403,12 +556,44 @@ impl Medium {
                 prelim,
             });
         }
-        let others = self.nodes.len() - usize::from(sender.is_some());
+        let others = self.listeners - usize::from(sender.is_some_and(|s| self.nodes[s].listens));
         self.stats
             .dropped
             .add_n(LinkDrop::BeyondCutoff, (others - rx.len()) as u64);
         self.stats.considered += rx.len() as u64;
+        let id = {
+            let ch = self.channel.as_ref().expect("channel model");
+            ch.air_base + ch.air.len() as u64
+        };
+        // The active transmit-only nodes within the cut-off sense it too.
+        let active = self.channel.as_ref().expect("channel model").active.clone();
+        let mut resting = Vec::new();
+        for slot in active {
+            if Some(slot) == sender {
+                continue;
+            }
+            let node = &self.nodes[slot];
+            let d = meta.position.distance_m(&node.position);
+            if d > cutoff + DISTANCE_EPSILON_M {
+                continue;
+            }
+            let dbm = mean_rx_power_dbm(node.model.config(), meta.tx_power_dbm, d);
+            let ch = self.channel.as_mut().expect("channel model");
+            let mac = &mut ch.macs[slot];
+            let (p, pre) = (mw(dbm), dbm >= cca);
+            mac.sensing.push((id, p, pre));
+            mac.on_air += 1;
+            mac.sensed_mw += p;
+            mac.preambles += u32::from(pre);
+            ch.update_busy(slot, t);
+            if ch.macs[slot].can_rest() {
+                resting.push(slot);
+            }
+        }
         let ch = self.channel.as_mut().expect("channel model");
+        for slot in resting {
+            ch.rest(slot);
+        }
         for r in &rx {
             let mac = &mut ch.macs[r.slot];
             mac.on_air += 1;
@@ -417,7 +602,6 @@ impl Medium {
             ch.update_busy(r.slot, t);
         }
         ch.max_airtime_us = ch.max_airtime_us.max(airtime);
-        let id = ch.air_base + ch.air.len() as u64;
         ch.air.push_back(Air {
             sender: sender.unwrap_or(usize::MAX),
             meta,
@@ -442,6 +626,18 @@ impl Medium {
                 (r.slot, r.mw, r.preamble)
             };
             let mac = &mut ch.macs[slot];
+            mac.on_air -= 1;
+            mac.sensed_mw -= p;
+            mac.preambles -= u32::from(preamble);
+            ch.update_busy(slot, t);
+        }
+        for k in 0..ch.active.len() {
+            let slot = ch.active[k];
+            let mac = &mut ch.macs[slot];
+            let Some(j) = mac.sensing.iter().position(|e| e.0 == id) else {
+                continue;
+            };
+            let (_, p, preamble) = mac.sensing.swap_remove(j);
             mac.on_air -= 1;
             mac.sensed_mw -= p;
             mac.preambles -= u32::from(preamble);
@@ -503,7 +699,7 @@ impl Medium {
             }
         }
         // Forget frames that can no longer overlap one still on air.
-        let horizon = t.micros().saturating_sub(ch.max_airtime_us);
+        let horizon = t.micros().saturating_sub(ch.retention_us());
         while ch
             .air
             .front()
@@ -540,7 +736,11 @@ impl Medium {
                     w.add_busy(mac.busy_since.micros(), now.micros());
                 }
                 w.close_until(now.micros());
-                let (cbr_windows, cbr_mean, cbr_max) = w.summary();
+                let (cbr_windows, cbr_mean, cbr_max) = if mac.listens {
+                    w.summary()
+                } else {
+                    (0, 0.0, 0.0)
+                };
                 let mut delays = mac.delays_us.clone();
                 delays.sort_unstable();
                 let mean = (!delays.is_empty())
