@@ -2,7 +2,9 @@
 # Simulation speed and scale of `v2x run` (BENCHMARKS.md, "Simulation speed and scale"):
 # scenario seconds per wall second, link deliveries per wall second and peak RSS, for
 # scenarios/mil.toml and for scenarios/scale.toml with 1, 10, 100 and 1000 background
-# cars (10 Hz BSMs each, within radio range of the RSU); each case signed (the default,
+# cars (10 Hz BSMs each, within radio range of the RSU), then with cars that receive nothing
+# (traffic.receive = "none": 100, 1000 and 10,000 along 100 km, on unit-disk and on the
+# channel model, issue 17); each case signed (the default,
 # IEEE 1609.2) and unsecured, so the last table gives what signing and verifying cost:
 # the extra CPU over the SPDUs signed (frames sent) and verified (by the RSU and the
 # ego's agent; the background cars verify nothing).
@@ -32,6 +34,14 @@ BASE=(
   "scale-10|scenarios/scale.toml|traffic.vehicles=10"
   "scale-100|scenarios/scale.toml|traffic.vehicles=100"
   "scale-1000|scenarios/scale.toml|traffic.vehicles=1000 run.duration_s=2"
+  # Cars that need nothing from others (traffic.receive = "none"): only the RSU and the
+  # ego receive, so the cost grows with the deliveries made, about linearly in the cars.
+  "tx-only-100|scenarios/scale.toml|traffic.vehicles=100 traffic.receive=none"
+  "tx-only-1000|scenarios/scale.toml|traffic.vehicles=1000 traffic.receive=none"
+  "tx-only-1000-channel|scenarios/scale.toml|traffic.vehicles=1000 traffic.receive=none link.model=channel"
+  # 10,000 cars 10 m apart along 100 km at 20 m/s, the RSU and ego near the middle.
+  "tx-only-10000-100km|scenarios/scale.toml|traffic.vehicles=10000 traffic.spacing_m=10 traffic.start_m=50000 traffic.speed_mps=20 traffic.receive=none run.duration_s=5"
+  "tx-only-10000-100km-channel|scenarios/scale.toml|traffic.vehicles=10000 traffic.spacing_m=10 traffic.start_m=50000 traffic.speed_mps=20 traffic.receive=none link.model=channel run.duration_s=5"
 )
 CASES=()
 for c in "${BASE[@]}"; do

@@ -293,8 +293,27 @@ pub struct ChannelReport {
     pub aifs_us: u64,
     /// CWmin of the access category (slots).
     pub cw_min: u32,
-    /// Per node, in node id order.
+    /// Per node that listens, in node id order.
     pub nodes: Vec<NodeChannel>,
+    /// The transmit-only nodes together (`traffic.receive = "none"`), if
+    /// any: their busy ratio is not measured.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub transmit_only: Option<TransmitOnlyChannel>,
+}
+
+/// The transmit-only nodes' channel access, summed.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TransmitOnlyChannel {
+    /// How many.
+    pub nodes: u64,
+    /// Frames they put on air.
+    pub sent: u64,
+    /// Frames still waiting for channel access when the report was made.
+    pub queued: u64,
+    /// Mean access delay over all their frames (ms).
+    pub access_delay_ms_mean: Option<f64>,
+    /// 99th percentile of it over all their frames (ms).
+    pub access_delay_ms_p99: Option<f64>,
 }
 
 #[cfg(test)]

@@ -366,18 +366,19 @@ fn a_transmit_only_node_is_offered_nothing_but_still_senses_and_collides() {
         .collect();
     assert_eq!(at_c.len(), 2, "{at_c:?}");
     assert!(at_c[&2].micros() - air >= t2.micros() + air);
-    // B's busy ratio counts A's frames (windows of 100 ms: close the first).
     let _ = m.poll_delivery(Instant::from_millis(200));
     let rep = m.stats_with_channel().channel.unwrap();
-    let b = rep.nodes.iter().find(|n| n.id == 2).unwrap();
-    assert_eq!(b.sent, 2);
-    assert_eq!(b.cbr_windows, 0, "not measured for a transmit-only node");
+    assert!(rep.nodes.iter().all(|n| n.id != 2), "listeners only");
+    let b = rep.transmit_only.unwrap();
+    assert_eq!((b.nodes, b.sent, b.queued), (1, 2, 0));
+    assert!(b.access_delay_ms_p99.unwrap() > 0.0, "it deferred once");
 }
 
 /// `n` nodes uniformly within 600 m of the origin (ids 1..=n), each at
 /// 10 Hz from a seeded phase for 2 s, fading off; the nodes `deaf` picks are
 /// transmit-only. Returns every delivery (rx, sender, seq, at) and each
-/// node's (id, sent, access delay mean and p99).
+/// listening node's (id, sent, access delay mean and p99), then the
+/// transmit-only nodes' together (id 0).
 #[allow(clippy::type_complexity)]
 fn contention(
     n: u32,
@@ -418,14 +419,15 @@ fn contention(
         send(&mut m, id, seq, t);
     }
     got.extend(drain(&mut m));
-    let nodes = m
-        .stats_with_channel()
-        .channel
-        .unwrap()
+    let rep = m.stats_with_channel().channel.unwrap();
+    let mut nodes: Vec<_> = rep
         .nodes
         .iter()
         .map(|c| (c.id, c.sent, c.access_delay_ms_mean, c.access_delay_ms_p99))
         .collect();
+    if let Some(t) = rep.transmit_only {
+        nodes.push((0, t.sent, t.access_delay_ms_mean, t.access_delay_ms_p99));
+    }
     (got, nodes)
 }
 
@@ -438,7 +440,22 @@ fn transmit_only_nodes_access_the_channel_as_if_they_sensed_every_frame() {
     for seed in [1, 2] {
         let (all, all_nodes) = contention(300, seed, |_| false);
         let (half, half_nodes) = contention(300, seed, |id| id % 2 == 0);
-        assert_eq!(all_nodes, half_nodes, "seed {seed}");
+        // The listeners one by one; the transmit-only ones (id 0) summed.
+        type Row = (u32, u64, Option<f64>, Option<f64>);
+        let (odd, even): (Vec<&Row>, Vec<&Row>) = all_nodes.iter().partition(|n| n.0 % 2 == 1);
+        assert_eq!(
+            odd,
+            half_nodes[..half_nodes.len() - 1]
+                .iter()
+                .collect::<Vec<_>>()
+        );
+        let quiet = half_nodes.last().unwrap();
+        assert_eq!(quiet.0, 0);
+        assert_eq!(quiet.1, even.iter().map(|n| n.1).sum::<u64>());
+        let mean = even.iter().map(|n| n.2.unwrap() * n.1 as f64).sum::<f64>() / quiet.1 as f64;
+        assert!((quiet.2.unwrap() - mean).abs() < 1e-9, "{quiet:?} {mean}");
+        let max_p99 = even.iter().map(|n| n.3.unwrap()).fold(0.0, f64::max);
+        assert!(quiet.3.unwrap() <= max_p99);
         let deferred = all_nodes.iter().filter(|n| n.3.unwrap() > 0.0).count();
         let collided = all.len();
         eprintln!("seed {seed}: {deferred} nodes ever deferred, {collided} deliveries");

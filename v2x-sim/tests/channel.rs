@@ -95,8 +95,13 @@ fn background_cars_that_receive_nothing_change_nothing_for_the_ego() {
             assert_eq!(decode["messages"], none["messages"]);
         } else {
             // On the channel the cars still contend: the ego heard its RSU.
-            let ch = &nl["channel"]["nodes"];
-            assert_eq!(ch.as_array().unwrap().len(), 32, "RSU, ego and 30 cars");
+            let ch = &nl["channel"];
+            assert_eq!(ch["nodes"].as_array().unwrap().len(), 2, "RSU and ego");
+            assert_eq!(ch["transmit_only"]["nodes"], 30);
+            assert_eq!(ch["transmit_only"]["sent"], none_cars.bsm_sent);
+            let decoding = &dl["channel"];
+            assert_eq!(decoding["nodes"].as_array().unwrap().len(), 32);
+            assert!(decoding.get("transmit_only").is_none());
             assert!(none["messages"]["received"].as_u64().unwrap() > 0);
         }
     }

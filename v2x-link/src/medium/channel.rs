@@ -39,8 +39,8 @@
 //! becomes active its carrier-sense state (busy or idle, since when) is
 //! rebuilt from the on-air list, which keeps frames for at least AIFS + a
 //! slot after their end, so an idle node's state is what sensing every
-//! frame would have given. Its busy ratio is not measured
-//! (`cbr_windows` 0). So a car that only sends costs the channel a few
+//! frame would have given. Its busy ratio is not measured: the report sums
+//! the transmit-only nodes' access (`transmit_only`). So a car that only sends costs the channel a few
 //! operations per frame of its own, not one per frame on air.
 //!
 //! The on-air list keeps only frames that can still overlap one on air (by
@@ -57,7 +57,8 @@ use rand_chacha::ChaCha8Rng;
 
 use super::Medium;
 use crate::channel::{
-    airtime_us, capture_db, min_sinr, mw, BusyWindows, ChannelReport, Edca, NodeChannel, SLOT_US,
+    airtime_us, capture_db, min_sinr, mw, BusyWindows, ChannelReport, Edca, NodeChannel,
+    TransmitOnlyChannel, SLOT_US,
 };
 use crate::config::LinkConfig;
 use crate::counts::percentile;
@@ -723,28 +724,29 @@ impl Medium {
         self.finish_frame(slot, meta, wsm, scheduled, evicted);
     }
 
-    /// The channel's per-node report up to the latest time seen.
+    /// The channel's per-node report up to the latest time seen: each
+    /// listening node, and the transmit-only ones summed.
     pub(super) fn channel_report(&self) -> Option<ChannelReport> {
         let ch = self.channel.as_ref()?;
         let now = self.now;
+        let delay_stats = |delays: &mut Vec<u64>| {
+            delays.sort_unstable();
+            let mean = (!delays.is_empty())
+                .then(|| delays.iter().sum::<u64>() as f64 / delays.len() as f64 / 1e3);
+            (mean, percentile(delays, 99.0).map(|d| d as f64 / 1e3))
+        };
         let mut nodes: Vec<NodeChannel> = ch
             .macs
             .iter()
+            .filter(|mac| mac.listens)
             .map(|mac| {
                 let mut w = mac.windows.clone();
                 if mac.busy {
                     w.add_busy(mac.busy_since.micros(), now.micros());
                 }
                 w.close_until(now.micros());
-                let (cbr_windows, cbr_mean, cbr_max) = if mac.listens {
-                    w.summary()
-                } else {
-                    (0, 0.0, 0.0)
-                };
-                let mut delays = mac.delays_us.clone();
-                delays.sort_unstable();
-                let mean = (!delays.is_empty())
-                    .then(|| delays.iter().sum::<u64>() as f64 / delays.len() as f64 / 1e3);
+                let (cbr_windows, cbr_mean, cbr_max) = w.summary();
+                let (mean, p99) = delay_stats(&mut mac.delays_us.clone());
                 NodeChannel {
                     id: mac.id.0,
                     sent: mac.sent,
@@ -753,16 +755,32 @@ impl Medium {
                     cbr_mean,
                     cbr_max,
                     access_delay_ms_mean: mean,
-                    access_delay_ms_p99: percentile(&delays, 99.0).map(|d| d as f64 / 1e3),
+                    access_delay_ms_p99: p99,
                 }
             })
             .collect();
         nodes.sort_by_key(|n| n.id);
+        let quiet: Vec<&Mac> = ch.macs.iter().filter(|mac| !mac.listens).collect();
+        let transmit_only = (!quiet.is_empty()).then(|| {
+            let mut delays: Vec<u64> = quiet
+                .iter()
+                .flat_map(|m| m.delays_us.iter().copied())
+                .collect();
+            let (mean, p99) = delay_stats(&mut delays);
+            TransmitOnlyChannel {
+                nodes: quiet.len() as u64,
+                sent: quiet.iter().map(|m| m.sent).sum(),
+                queued: quiet.iter().map(|m| m.queue.len() as u64).sum(),
+                access_delay_ms_mean: mean,
+                access_delay_ms_p99: p99,
+            }
+        });
         Some(ChannelReport {
             data_rate_mbps: ch.params.rate_mbps,
             aifs_us: ch.params.aifs_us,
             cw_min: ch.params.edca.cw_min,
             nodes,
+            transmit_only,
         })
     }
 }
