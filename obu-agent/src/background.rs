@@ -16,7 +16,9 @@ use v2x_codec::Message;
 use v2x_link::security::{NodeSecurity, Outbound};
 use v2x_link::wsm::{self, DropCounts};
 use v2x_link::{GeoPos, Instant, Node, NodeId, RxInfo, Transmit, TxMeta};
-use v2x_scenario::{Road, Scenario, Traffic};
+use v2x_scenario::{CongestionAlgorithm, Road, Scenario, Traffic};
+
+use crate::congestion::{CongestionStats, J2945Params, J2945};
 
 /// What one background car, or all of them together, counted.
 #[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
@@ -31,6 +33,9 @@ pub struct BackgroundStats {
     pub queue_messages: u64,
     /// Datagrams that did not decode, by reason.
     pub dropped: DropCounts,
+    /// `[congestion] algorithm = "j2945_1"`: what it did.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub congestion: Option<CongestionStats>,
 }
 
 impl BackgroundStats {
@@ -41,6 +46,9 @@ impl BackgroundStats {
         self.bsm += other.bsm;
         self.queue_messages += other.queue_messages;
         self.dropped.merge(&other.dropped);
+        if let Some(o) = &other.congestion {
+            self.congestion.get_or_insert_with(Default::default).add(o);
+        }
     }
 }
 
@@ -68,6 +76,8 @@ pub struct BackgroundVehicle {
     driven: Option<(Instant, f64, f64)>,
     accel_mps2: f64,
     parked: bool,
+    /// SAE J2945/1 congestion control, if the scenario asks for it.
+    cc: Option<J2945>,
 }
 
 /// Where a parked car is put: this far past its last position, out of every
@@ -102,6 +112,8 @@ impl BackgroundVehicle {
             driven: None,
             accel_mps2: 0.0,
             parked: false,
+            cc: (scenario.congestion.algorithm == CongestionAlgorithm::J2945_1)
+                .then(|| J2945::new(J2945Params::default(), epoch)),
         }
     }
 
@@ -180,9 +192,25 @@ impl BackgroundVehicle {
         })
     }
 
-    /// What it counted so far.
-    pub fn stats(&self) -> &BackgroundStats {
-        &self.stats
+    /// What it counted so far (with its congestion control's sums).
+    pub fn stats(&self) -> BackgroundStats {
+        let mut s = self.stats.clone();
+        s.congestion = self.cc.as_ref().map(|cc| cc.stats().clone());
+        s
+    }
+
+    /// The busy ratio its radio measured over channel window `window` (an
+    /// index of 100 ms windows), for its congestion control; ignored
+    /// without one.
+    pub fn channel_busy(&mut self, window: u64, ratio: f64) {
+        if let Some(cc) = &mut self.cc {
+            cc.channel_busy(window, ratio);
+        }
+    }
+
+    /// Whether it runs congestion control (and so wants the busy ratio).
+    pub fn has_congestion_control(&self) -> bool {
+        self.cc.is_some()
     }
 
     fn along_m(&self, now: Instant) -> f64 {
@@ -213,15 +241,25 @@ impl BackgroundVehicle {
         )
     }
 
-    fn send_bsm(&mut self, now: Instant) {
+    /// Builds the BSM of `now`; returns the congestion control's
+    /// inter-transmit time, if it runs one.
+    fn send_bsm(&mut self, now: Instant) -> Option<Duration> {
         let message = self.bsm(now);
         self.seq = self.seq.wrapping_add(1);
+        let position = self.geo(self.along_m(now));
+        let (itt, tx_power_dbm) = match &mut self.cc {
+            Some(cc) => {
+                let (itt, dbm) = cc.next_bsm(now, &position);
+                (Some(itt), dbm)
+            }
+            None => (None, self.tx_power_dbm),
+        };
         let meta = TxMeta {
             sender: self.id,
             seq: self.seq,
             tx_time: now,
-            position: self.geo(self.along_m(now)),
-            tx_power_dbm: self.tx_power_dbm,
+            position,
+            tx_power_dbm,
             channel: self.channel,
         };
         match wsm::build_wsm_secured(&meta, self.psid, &message, &mut self.outbound) {
@@ -231,6 +269,7 @@ impl BackgroundVehicle {
             }
             Err(e) => tracing::error!(node = self.id.0, error = %e, "cannot encode BSM"),
         }
+        itt
     }
 }
 
@@ -244,11 +283,17 @@ impl Node for BackgroundVehicle {
         self.geo(self.along_m(self.last_bsm))
     }
 
-    fn handle_receive(&mut self, _now: Instant, _rx: &RxInfo, wsm: &[u8]) {
+    fn handle_receive(&mut self, now: Instant, rx: &RxInfo, wsm: &[u8]) {
         self.stats.received += 1;
         match wsm::parse_wsm(wsm) {
             Ok(r) => match r.message {
-                Message::BasicSafetyMessage(_) => self.stats.bsm += 1,
+                Message::BasicSafetyMessage(_) => {
+                    self.stats.bsm += 1;
+                    if let Some(cc) = &mut self.cc {
+                        // The sender's position as its frame carried it.
+                        cc.heard(now, rx.sender, rx.position);
+                    }
+                }
                 _ => self.stats.queue_messages += 1,
             },
             Err(reason) => self.stats.dropped.count(&reason),
@@ -266,9 +311,13 @@ impl Node for BackgroundVehicle {
     fn handle_timeout(&mut self, now: Instant) {
         if !self.parked && self.next_bsm <= now {
             self.last_bsm = now;
-            self.send_bsm(now);
-            while self.next_bsm <= now {
-                self.next_bsm = self.next_bsm + self.interval;
+            match self.send_bsm(now) {
+                Some(itt) => self.next_bsm = now + itt,
+                None => {
+                    while self.next_bsm <= now {
+                        self.next_bsm = self.next_bsm + self.interval;
+                    }
+                }
             }
         }
     }

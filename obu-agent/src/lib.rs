@@ -22,6 +22,7 @@
 
 pub mod background;
 pub mod bsm;
+pub mod congestion;
 pub mod consistency;
 pub mod node;
 pub mod output;

@@ -25,9 +25,9 @@ pub mod validate;
 pub use geometry::{LatLon, RoadGeometry};
 pub use overrides::{apply_set, SetError};
 pub use schema::{
-    Bottleneck, BottleneckKind, Detection, DetectionSource, DshTable, Ego, Gilbert, Jitter,
-    LinkConfig, LinkModel, Outage, PairOverride, Queue, Road, Rsu, Run, Scenario, Traffic,
-    TrafficEngine, TrafficReceive, Uav,
+    Bottleneck, BottleneckKind, Congestion, CongestionAlgorithm, Detection, DetectionSource,
+    DshTable, Ego, Gilbert, Jitter, LinkConfig, LinkModel, Outage, PairOverride, Queue, Road, Rsu,
+    Run, Scenario, Traffic, TrafficEngine, TrafficReceive, Uav,
 };
 pub use security::{AttackKind, Attacker, SecurityMode, SecurityTable};
 pub use sends::{MessageKind, Sends};

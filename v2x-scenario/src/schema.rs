@@ -67,6 +67,38 @@ pub struct Scenario {
     /// Attackers on the road (default none).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub attacker: Vec<Attacker>,
+    /// Congestion control of the `[traffic]` cars' BSMs (default off).
+    #[serde(default, skip_serializing_if = "Congestion::is_off")]
+    pub congestion: Congestion,
+}
+
+/// `[congestion]`: how the `[traffic]` cars adapt their BSMs to the
+/// channel load.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Congestion {
+    /// The algorithm.
+    pub algorithm: CongestionAlgorithm,
+}
+
+impl Congestion {
+    fn is_off(&self) -> bool {
+        self.algorithm == CongestionAlgorithm::Off
+    }
+}
+
+/// A congestion-control algorithm.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum CongestionAlgorithm {
+    /// Every car sends at `traffic.tx_interval_ms` with `link.tx_power_dbm`.
+    #[default]
+    #[serde(rename = "off")]
+    Off,
+    /// SAE J2945/1 (2016) section 6.3.8: inter-transmit time from the
+    /// vehicle density, radiated power from the channel busy percentage
+    /// (`obu_agent::congestion`).
+    #[serde(rename = "j2945_1")]
+    J2945_1,
 }
 
 /// The road: a straight line from `origin` along `heading_deg`, or a polyline `points`.

@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use crate::overrides::{apply_set, SetError};
-use crate::schema::{BottleneckKind, Scenario, TrafficEngine};
+use crate::schema::{BottleneckKind, LinkModel, Scenario, TrafficEngine};
 
 /// At most this many background cars (a sanity bound on `traffic.vehicles`).
 pub const MAX_TRAFFIC_VEHICLES: u32 = 100_000;
@@ -118,6 +118,9 @@ pub enum ScenarioError {
         /// The other node's id (an RSU, the UAV or the ego vehicle).
         id: u32,
     },
+    /// `[congestion]` with what it cannot work with.
+    #[error("congestion.algorithm = \"j2945_1\" {0}")]
+    Congestion(&'static str),
     /// A `[traffic]` key that the table's engine does not use.
     #[error("traffic.{key} applies only to traffic.engine = \"{engine}\"")]
     WrongEngine {
@@ -319,7 +322,30 @@ impl Scenario {
         }
         self.link.validate()?;
         crate::ranges::check(self)?;
+        self.check_congestion()?;
         self.check_sumo()
+    }
+
+    /// J2945/1 reads the channel busy ratio and the density of the cars
+    /// heard: it needs the channel model and cars that listen.
+    fn check_congestion(&self) -> Result<(), ScenarioError> {
+        if self.congestion.algorithm == crate::CongestionAlgorithm::Off {
+            return Ok(());
+        }
+        if self.link.model != LinkModel::Channel {
+            return Err(ScenarioError::Congestion(
+                "needs link.model = \"channel\" (it reads the channel busy ratio)",
+            ));
+        }
+        match &self.traffic {
+            None => Err(ScenarioError::Congestion(
+                "needs a [traffic] table (it controls the traffic cars' BSMs)",
+            )),
+            Some(t) if t.receive == crate::TrafficReceive::None => Err(ScenarioError::Congestion(
+                "needs traffic.receive = \"decode\" (it counts the cars heard)",
+            )),
+            Some(_) => Ok(()),
+        }
     }
 
     /// The `[traffic]` keys of each engine, and the SUMO freeway's geometry.
@@ -732,5 +758,35 @@ position_m = 1000.0
             chain.ends_with(": run.dt_s must be a positive number, got -1"),
             "{chain}"
         );
+    }
+
+    #[test]
+    fn congestion_control_needs_the_channel_and_cars_that_listen() {
+        let cars = "traffic.vehicles=10";
+        let ok = load(&[
+            cars,
+            "link.model=\"channel\"",
+            "congestion.algorithm=\"j2945_1\"",
+        ])
+        .unwrap();
+        assert_eq!(ok.congestion.algorithm, crate::CongestionAlgorithm::J2945_1);
+        assert_eq!(
+            load(&[]).unwrap().congestion.algorithm,
+            crate::CongestionAlgorithm::Off
+        );
+        for (sets, needs) in [
+            (vec![cars], "link.model"),
+            (vec!["link.model=\"channel\""], "[traffic]"),
+            (
+                vec![cars, "link.model=\"channel\"", "traffic.receive=\"none\""],
+                "traffic.receive",
+            ),
+        ] {
+            let mut sets = sets;
+            sets.push("congestion.algorithm=\"j2945_1\"");
+            let e = load(&sets).unwrap_err().to_string();
+            assert!(e.contains(needs), "{sets:?}: {e}");
+        }
+        assert!(load(&["congestion.algorithm=\"dcc\""]).is_err());
     }
 }

@@ -106,6 +106,11 @@ pub struct RunReport {
     /// The traffic's figures (SUMO runs only: `[traffic] engine = "sumo"`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub traffic: Option<crate::traffic::TrafficReport>,
+    /// The `[traffic]` cars' own counts, summed over all of them: BSMs
+    /// sent, frames received and decoded, and, with `[congestion]`, the
+    /// congestion control's sums (in process, when there are cars).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub background: Option<obu_agent::background::BackgroundStats>,
 }
 
 impl RunReport {
@@ -120,6 +125,7 @@ impl RunReport {
             runtime: None,
             forward: None,
             traffic: None,
+            background: None,
         }
     }
 

@@ -31,6 +31,10 @@ impl ProfileRun {
             report.attackers = (!e.attackers.is_empty()).then(|| e.attackers.clone());
             report.link = Some(LinkReport::Medium(e.medium.clone()));
             report.traffic = e.traffic_report.clone();
+            report.background = e
+                .traffic
+                .clone()
+                .filter(|t| t.bsm_sent > 0 || t.received > 0);
         }
         report
     }

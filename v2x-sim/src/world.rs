@@ -429,6 +429,11 @@ impl World {
             }
             self.traffic_timers.pop();
             let car = &mut self.traffic[k];
+            if car.has_congestion_control() {
+                if let Some((windows, busy)) = self.medium.channel_busy_windows(car.id(), now) {
+                    car.channel_busy(windows, busy);
+                }
+            }
             car.handle_timeout(now);
             self.medium.set_position(car.id(), car.position())?;
             while let Some(tx) = car.poll_transmit(now) {
@@ -591,7 +596,7 @@ impl World {
         let traffic = self.has_traffic.then(|| {
             let mut total = BackgroundStats::default();
             for car in &self.traffic {
-                total.add(car.stats());
+                total.add(&car.stats());
             }
             total
         });

@@ -106,3 +106,49 @@ fn background_cars_that_receive_nothing_change_nothing_for_the_ego() {
         }
     }
 }
+
+#[test]
+fn j2945_1_congestion_control_slows_dense_cars_and_keeps_the_warning_through() {
+    // 60 cars 1.5 m apart: each hears the other 59 within 100 m, so the
+    // smoothed density climbs towards 59 (0.05 of the way per 100 ms: 52
+    // after 4 s) and the inter-transmit time from 100 ms (at 25) to 4 ms
+    // per car.
+    let base = [
+        "traffic.vehicles=60",
+        "run.duration_s=4",
+        "link.model=channel",
+    ];
+    let go = |extra: &[&str]| -> serde_json::Value {
+        let sets: Vec<&str> = base.iter().chain(extra).copied().collect();
+        serde_json::from_str(&run("scale.toml", &sets)).unwrap()
+    };
+    let off = go(&[]);
+    let on = go(&["congestion.algorithm=j2945_1"]);
+    let (off_bg, on_bg) = (&off["background"], &on["background"]);
+    assert!(off_bg.get("congestion").is_none(), "{off_bg}");
+    let cc = &on_bg["congestion"];
+    let bsms = cc["bsms"].as_u64().unwrap();
+    assert_eq!(bsms, on_bg["bsm_sent"].as_u64().unwrap());
+    let itt_ms = cc["itt_ms_sum"].as_f64().unwrap() / bsms as f64;
+    assert!(itt_ms > 110.0 && itt_ms <= 240.0, "mean ITT {itt_ms} ms");
+    let density = cc["density_max"].as_f64().unwrap();
+    assert!(density > 30.0 && density < 59.0, "{density}");
+    let sent_off = off_bg["bsm_sent"].as_u64().unwrap();
+    assert!(bsms * 10 < sent_off * 9, "{bsms} BSMs against {sent_off}");
+    // Fewer frames on air: the cars' channel is less busy (the ego and
+    // the RSU are out of the cars' carrier-sense range), and the ego still
+    // takes the RSU's warning.
+    let cars_cbr = |v: &serde_json::Value| {
+        let nodes = v["link"]["channel"]["nodes"].as_array().unwrap();
+        let cars: Vec<f64> = nodes
+            .iter()
+            .filter(|n| n["id"].as_u64().unwrap() >= 1000)
+            .map(|n| n["cbr_mean"].as_f64().unwrap())
+            .collect();
+        assert_eq!(cars.len(), 60);
+        cars.iter().sum::<f64>() / 60.0
+    };
+    let (c_on, c_off) = (cars_cbr(&on), cars_cbr(&off));
+    assert!(c_on < 0.9 * c_off, "{c_on} vs {c_off}");
+    assert!(on["messages"]["accepted"].as_u64().unwrap() > 0);
+}

@@ -724,6 +724,27 @@ impl Medium {
         self.finish_frame(slot, meta, wsm, scheduled, evicted);
     }
 
+    /// Node `id`'s channel busy ratio at `now` over the 100 ms windows
+    /// closed so far: how many, and the sum of their ratios (so a caller
+    /// that last asked after `n0` windows with sum `s0` gets the mean of
+    /// those since as `(s - s0) / (n - n0)`). `None` without the channel
+    /// model, or for an unknown or transmit-only node.
+    pub fn channel_busy_windows(&self, id: NodeId, now: Instant) -> Option<(u64, f64)> {
+        let ch = self.channel.as_ref()?;
+        let slot = *self.index.get(&id)?;
+        let mac = &ch.macs[slot];
+        if !mac.listens {
+            return None;
+        }
+        let mut w = mac.windows.clone();
+        if mac.busy {
+            w.add_busy(mac.busy_since.micros(), now.micros());
+        }
+        w.close_until(now.micros());
+        let (closed, mean, _) = w.summary();
+        Some((closed, mean * closed as f64))
+    }
+
     /// The channel's per-node report up to the latest time seen: each
     /// listening node, and the transmit-only ones summed.
     pub(super) fn channel_report(&self) -> Option<ChannelReport> {
