@@ -256,7 +256,7 @@ impl ObuNode {
         if !reports.is_empty() {
             let t = self.scenario_s(now);
             self.stats.first_accepted_s.get_or_insert(t);
-            let s = self.stats.sender(sender, true);
+            let s = self.stats.sender(sender, true, true);
             let age_ms = generated
                 .filter(|g| (g.micros() / 1000) as i64 == timed.generated_ms)
                 .map_or(timed.age_s * 1000.0, |g| {
@@ -357,7 +357,8 @@ impl Node for ObuNode {
             self.accept(now, sender, principal, r.generated, &message)
         });
         self.accepted_last = outcome.is_ok();
-        let s = self.stats.sender(sender, outcome.is_ok());
+        let reports_queue = outcome.is_ok() && kind.is_some_and(|k| k != "vehicle_obu");
+        let s = self.stats.sender(sender, outcome.is_ok(), reports_queue);
         if let Some(k) = kind {
             s.kind.get_or_insert_with(|| k.to_owned());
         }

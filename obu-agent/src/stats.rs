@@ -57,10 +57,20 @@ pub struct MessageStats {
 
 impl MessageStats {
     /// The counters of sender `id`; `verified` when the message at hand was
-    /// accepted. A new sender gets its own slot while there is room (and,
-    /// when not verified, while fewer than [`MAX_UNVERIFIED_SENDERS`] hold
-    /// one); otherwise it is pooled under id 0.
-    pub(crate) fn sender(&mut self, id: u32, verified: bool) -> &mut SenderMessages {
+    /// accepted, `reports_queue` when it is an accepted queue report (a
+    /// QueueWarning, SpeedHarmonization or queue TIM). A new sender gets its
+    /// own slot while there is room (and, when not verified, while fewer
+    /// than [`MAX_UNVERIFIED_SENDERS`] hold one); otherwise it is pooled
+    /// under id 0, except that a sender of accepted queue reports takes the
+    /// slot of a vehicle that only sent BSMs (whose counts go to the pool):
+    /// a road full of cars heard first must not hide the RSU from the
+    /// per-sender figures.
+    pub(crate) fn sender(
+        &mut self,
+        id: u32,
+        verified: bool,
+        reports_queue: bool,
+    ) -> &mut SenderMessages {
         let known = self.senders.contains_key(&id);
         let room = self.senders.len() < MAX_TRACKED_SENDERS;
         let unverified = || {
@@ -69,11 +79,28 @@ impl MessageStats {
                 .filter(|(k, s)| **k != 0 && s.accepted == 0)
                 .count()
         };
-        let id = if known || (room && (verified || unverified() < MAX_UNVERIFIED_SENDERS)) {
+        let requested = id;
+        let mut id = if known || (room && (verified || unverified() < MAX_UNVERIFIED_SENDERS)) {
             id
         } else {
             0
         };
+        if id == 0 && requested != 0 && !known && verified && reports_queue {
+            let vehicle = self
+                .senders
+                .iter()
+                .find(|(k, s)| **k != 0 && s.kind.as_deref() == Some("vehicle_obu"))
+                .map(|(k, _)| *k);
+            if let Some(v) = vehicle {
+                let old = self.senders.remove(&v).unwrap_or_default();
+                let pool = self.senders.entry(0).or_default();
+                pool.received += old.received;
+                pool.accepted += old.accepted;
+                pool.dropped.merge(&old.dropped);
+                pool.kind.get_or_insert_with(|| "vehicle_obu".to_owned());
+                id = requested;
+            }
+        }
         self.senders.entry(id).or_default()
     }
 
@@ -96,5 +123,42 @@ impl MessageStats {
             self.dropped.total(),
             self.dropped
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_queue_reporter_takes_a_bsm_only_slot_when_cars_filled_the_table() {
+        let mut m = MessageStats::default();
+        for car in 1000..1000 + MAX_TRACKED_SENDERS as u32 {
+            let s = m.sender(car, true, false);
+            s.kind = Some("vehicle_obu".into());
+            s.received += 1;
+            s.accepted += 1;
+        }
+        assert_eq!(m.senders.len(), MAX_TRACKED_SENDERS);
+        // Another car is pooled; the RSU's first accepted report evicts one
+        // car into the pool, whose counts are kept there.
+        m.sender(5000, true, false).received += 1;
+        assert!(!m.senders.contains_key(&5000));
+        m.sender(1, true, true).accepted += 1;
+        assert!(m.senders.contains_key(&1));
+        assert!(m.senders.len() <= MAX_TRACKED_SENDERS + 1);
+        let pool = &m.senders[&0];
+        assert_eq!((pool.received, pool.accepted), (2, 1));
+        // An unaccepted report evicts nobody.
+        m.sender(2, false, true).received += 1;
+        assert!(!m.senders.contains_key(&2));
+        // Nor does a queue reporter when no BSM-only sender is left to go.
+        let mut full = MessageStats::default();
+        for rsu in 10..10 + MAX_TRACKED_SENDERS as u32 {
+            full.sender(rsu, true, true).kind = Some("rsu".into());
+        }
+        full.sender(3, true, true);
+        assert!(!full.senders.contains_key(&3));
+        assert_eq!(full.senders.len(), MAX_TRACKED_SENDERS + 1);
     }
 }
