@@ -19,6 +19,13 @@ fn scenario() -> &'static Scenario {
     })
 }
 
+/// The path 20 s in, built once; each input runs on a fresh clone of it
+/// (the same state `ReceivePath::new` gives, without replaying the set-up).
+fn prototype() -> &'static ReceivePath {
+    static PATH: OnceLock<ReceivePath> = OnceLock::new();
+    PATH.get_or_init(|| ReceivePath::new(scenario()))
+}
+
 fuzz_target!(|data: &[u8]| {
-    ReceivePath::new(scenario()).run(data);
+    prototype().clone().run(data);
 });

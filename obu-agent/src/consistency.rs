@@ -74,7 +74,7 @@ struct Held {
 /// with it (an independent source) or its principal has kept saying it for
 /// [`CONFIRM_S`] (a consistent history): the same sender twice is not
 /// enough.
-#[derive(Debug, Default)]
+#[derive(Debug, Default, Clone)]
 pub(crate) struct Consistency {
     tracks: HashMap<(u64, u32), Snapshot>,
     pending: HashMap<(u64, u32), Held>,

@@ -87,7 +87,7 @@ impl ObuParams {
 }
 
 /// Message keys (sender id, msgCnt, generation time) recently accepted.
-#[derive(Debug, Default)]
+#[derive(Debug, Default, Clone)]
 struct Recent {
     order: VecDeque<(u32, u8, i64)>,
     set: HashSet<(u32, u8, i64)>,
@@ -110,7 +110,7 @@ impl Recent {
 }
 
 /// The ego OBU agent.
-#[derive(Debug)]
+#[derive(Debug, Clone)]
 pub struct ObuNode {
     p: ObuParams,
     truth: QueueTruth,

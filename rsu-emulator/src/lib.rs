@@ -229,7 +229,7 @@ struct ReportedQueue {
 }
 
 /// An RSU or UAV-borne OBU.
-#[derive(Debug)]
+#[derive(Debug, Clone)]
 pub struct SenderNode {
     role: Role,
     id: NodeId,

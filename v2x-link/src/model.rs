@@ -216,7 +216,7 @@ struct FrameDraws {
 }
 
 /// State of one transmitter-receiver pair.
-#[derive(Debug)]
+#[derive(Debug, Clone)]
 struct PairState {
     /// Shared with every pair that no override touches (most of them), so a
     /// pair costs its random stream and a few words, not a config copy.
@@ -376,7 +376,7 @@ pub const IDEAL_HAS_NO_RADIO: &str = "\"ideal\" is ideal information: the link i
 the OBU is handed the true queue (v2x run and v2x sweep only), so there is no radio to model; \
 for a link that delivers every frame use model = \"unit-disk\" with a range_m beyond the road";
 
-#[derive(Debug)]
+#[derive(Debug, Clone)]
 pub struct RadioModel {
     config: LinkConfig,
     /// `config` without its pair overrides: the effective configuration of

@@ -41,7 +41,7 @@ impl Default for QueueLimits {
     }
 }
 
-#[derive(Debug)]
+#[derive(Debug, Clone)]
 struct Entry<T> {
     at: Instant,
     order: u64,
@@ -77,7 +77,7 @@ pub struct Pushed {
 }
 
 /// Frames waiting for their delivery time; see the module docs.
-#[derive(Debug)]
+#[derive(Debug, Clone)]
 pub struct DeliveryQueue<T> {
     heap: BinaryHeap<Entry<T>>,
     limits: QueueLimits,

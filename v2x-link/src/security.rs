@@ -96,7 +96,7 @@ impl NodeSecurity {
 }
 
 /// How a node secures what it sends.
-#[derive(Debug)]
+#[derive(Debug, Clone)]
 pub struct Outbound {
     signer: Option<Signer>,
 }
@@ -128,7 +128,7 @@ impl Outbound {
 }
 
 /// How a node checks what it receives.
-#[derive(Debug)]
+#[derive(Debug, Clone)]
 pub struct Inbound {
     verifier: Option<Verifier>,
 }

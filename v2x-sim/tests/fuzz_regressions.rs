@@ -46,10 +46,12 @@ fn receive_path_sequences_keep_the_bounds() {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
     let scenario = Scenario::load(&root.join("scenarios/quick.toml"), &[]).unwrap();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(13);
+    // As the fuzz target runs them: each on a clone of one path.
+    let prototype = v2x_sim::fuzzing::receive_path::ReceivePath::new(&scenario);
     for _ in 0..40 {
         let len = rng.gen_range(0..2048);
         let data: Vec<u8> = (0..len).map(|_| rng.gen()).collect();
-        v2x_sim::fuzzing::receive_path::ReceivePath::new(&scenario).run(&data);
+        prototype.clone().run(&data);
     }
     // A long flood of made-up ids, then time: the pair state stays bounded.
     let mut flood = vec![4u8; 200];

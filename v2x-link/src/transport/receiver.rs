@@ -163,7 +163,7 @@ impl fmt::Display for RxCounters {
 
 /// The receiving side of one node: its radio model and the frames waiting
 /// for their delivery time.
-#[derive(Debug)]
+#[derive(Debug, Clone)]
 pub struct Receiver {
     model: RadioModel,
     max_tx_ahead: Duration,

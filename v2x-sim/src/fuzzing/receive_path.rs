@@ -36,8 +36,9 @@ use super::agent_in_range;
 /// Simulated time one input may cover at most.
 const MAX_SPAN: Duration = Duration::from_secs(120);
 
-/// The receive path under test.
-#[derive(Debug)]
+/// The receive path under test. Clone one made once to skip the set-up
+/// (the agent's first 20 s) for each input: the fuzz target does.
+#[derive(Debug, Clone)]
 pub struct ReceivePath {
     receiver: Receiver,
     obu: ObuNode,
