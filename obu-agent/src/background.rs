@@ -18,6 +18,9 @@ use v2x_link::wsm::{self, DropCounts};
 use v2x_link::{GeoPos, Instant, Node, NodeId, RxInfo, Transmit, TxMeta};
 use v2x_scenario::{CongestionAlgorithm, Road, Scenario, Traffic};
 
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
 use crate::congestion::{CongestionStats, J2945Params, J2945};
 
 /// What one background car, or all of them together, counted.
@@ -78,6 +81,8 @@ pub struct BackgroundVehicle {
     parked: bool,
     /// SAE J2945/1 congestion control, if the scenario asks for it.
     cc: Option<J2945>,
+    /// `traffic.tx_jitter_ms` (µs) and its draws, if not 0.
+    jitter: Option<(u64, ChaCha8Rng)>,
 }
 
 /// Where a parked car is put: this far past its last position, out of every
@@ -114,6 +119,20 @@ impl BackgroundVehicle {
             parked: false,
             cc: (scenario.congestion.algorithm == CongestionAlgorithm::J2945_1)
                 .then(|| J2945::new(J2945Params::default(), epoch)),
+            jitter: (traffic.tx_jitter_ms > 0.0).then(|| {
+                let mut rng = ChaCha8Rng::seed_from_u64(scenario.run.seed ^ 0x6273_6d2d_6a69_7474);
+                rng.set_stream(u64::from(traffic.id_base + k));
+                ((traffic.tx_jitter_ms * 1e3).round() as u64, rng)
+            }),
+        }
+    }
+
+    /// The car's stream is keyed by its node id: a driven car's by the id
+    /// it is given.
+    fn rekey_jitter(&mut self, seed: u64) {
+        if let Some((_, rng)) = &mut self.jitter {
+            *rng = ChaCha8Rng::seed_from_u64(seed ^ 0x6273_6d2d_6a69_7474);
+            rng.set_stream(u64::from(self.id.0));
         }
     }
 
@@ -134,6 +153,7 @@ impl BackgroundVehicle {
     ) -> Self {
         let mut car = BackgroundVehicle::new(scenario, traffic, 0, now);
         car.id = id;
+        car.rekey_jitter(scenario.run.seed);
         car.next_bsm = now + Duration::from_millis(phase_ms % traffic.tx_interval_ms.max(1));
         car.last_bsm = now;
         car.set_state(now, along_m, speed_mps, accel_mps2);
@@ -311,9 +331,16 @@ impl Node for BackgroundVehicle {
     fn handle_timeout(&mut self, now: Instant) {
         if !self.parked && self.next_bsm <= now {
             self.last_bsm = now;
-            match self.send_bsm(now) {
-                Some(itt) => self.next_bsm = now + itt,
-                None => {
+            let period = self.send_bsm(now);
+            match (period, &mut self.jitter) {
+                (period, Some((j, rng))) => {
+                    // Period +- jitter from this BSM: the phase drifts.
+                    let p = period.unwrap_or(self.interval).as_micros() as u64;
+                    let off = rng.gen_range(0..=2 * *j);
+                    self.next_bsm = Instant(now.micros() + (p + off).saturating_sub(*j).max(1));
+                }
+                (Some(itt), None) => self.next_bsm = now + itt,
+                (None, None) => {
                     while self.next_bsm <= now {
                         self.next_bsm = self.next_bsm + self.interval;
                     }
@@ -339,6 +366,51 @@ mod tests {
             "traffic.spacing_m=10".into(),
         ];
         Scenario::from_toml_str(&text, &sets).unwrap()
+    }
+
+    /// Each car's BSM times over `secs` seconds.
+    fn bsm_times(sc: &Scenario, secs: u64) -> Vec<Vec<u64>> {
+        let epoch = Instant::from_millis(sc.run.start_unix_ms);
+        let mut cars = BackgroundVehicle::platoon(sc, epoch);
+        cars.iter_mut()
+            .map(|car| {
+                let mut times = Vec::new();
+                while car.poll_timeout().unwrap() < epoch + Duration::from_secs(secs) {
+                    let now = car.poll_timeout().unwrap();
+                    car.handle_timeout(now);
+                    if car.poll_transmit(now).is_some() {
+                        times.push(now.micros() - epoch.micros());
+                    }
+                }
+                times
+            })
+            .collect()
+    }
+
+    #[test]
+    fn tx_jitter_spreads_each_period_within_its_bound() {
+        let fixed = bsm_times(&scenario(2), 10);
+        for t in &fixed {
+            assert!(t.windows(2).all(|w| w[1] - w[0] == 100_000));
+        }
+        let mut sc = scenario(2);
+        sc.traffic.as_mut().unwrap().tx_jitter_ms = 5.0;
+        let jittered = bsm_times(&sc, 10);
+        for t in &jittered {
+            let gaps: Vec<u64> = t.windows(2).map(|w| w[1] - w[0]).collect();
+            assert!(
+                gaps.iter().all(|g| (95_000..=105_000).contains(g)),
+                "{gaps:?}"
+            );
+            assert!(gaps.iter().any(|g| *g != 100_000));
+            assert!((95..=105).contains(&t.len()), "{}", t.len());
+        }
+        assert_ne!(
+            jittered[0][1..10],
+            jittered[1][1..10],
+            "each car draws its own"
+        );
+        assert_eq!(jittered, bsm_times(&sc, 10), "seeded");
     }
 
     #[test]

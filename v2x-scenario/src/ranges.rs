@@ -177,6 +177,11 @@ pub fn check(s: &Scenario) -> Result<(), OutOfRange> {
         if let Some(p) = t.penetration {
             c.field("traffic.penetration", p, Range::closed(0.0, 1.0));
         }
+        c.field(
+            "traffic.tx_jitter_ms",
+            t.tx_jitter_ms,
+            Range::closed(0.0, t.tx_interval_ms as f64 / 2.0),
+        );
         if let Some(b) = &t.bottleneck {
             c.field("traffic.bottleneck.position_m", b.position_m, ALONG);
             c.field(

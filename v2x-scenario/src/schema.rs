@@ -404,6 +404,11 @@ pub struct Traffic {
     /// What the cars do with what they hear.
     #[serde(skip_serializing_if = "TrafficReceive::is_decode")]
     pub receive: TrafficReceive,
+    /// Each BSM goes out this much (ms) before or after its period's end,
+    /// uniformly at random (seeded per car), so the cars' phases drift as
+    /// real OBUs' do; 0 (default) keeps them on a fixed grid.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub tx_jitter_ms: f64,
     /// SUMO: lanes of the freeway upstream of the bottleneck.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub lanes: Option<u32>,
@@ -451,6 +456,10 @@ pub enum TrafficReceive {
     /// and, on `link.model = "channel"`, still sense the channel (their
     /// carrier sense, collisions and channel busy ratio are unchanged).
     None,
+}
+
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
 }
 
 impl TrafficReceive {
@@ -546,6 +555,7 @@ impl Default for Traffic {
             id_base: 1000,
             tx_interval_ms: 100,
             receive: TrafficReceive::Decode,
+            tx_jitter_ms: 0.0,
             lanes: None,
             demand_veh_per_h: None,
             from_m: None,
