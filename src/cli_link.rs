@@ -131,6 +131,41 @@ pub struct DistanceStats {
     pub drops: LinkDrops,
 }
 
+impl DistanceStats {
+    /// The row at `distance_m` for `sent` frames, of which those in
+    /// `latencies_ms` (sorted) arrived; no channel figures.
+    fn new(
+        distance_m: f64,
+        sent: u64,
+        latencies_ms: &[f64],
+        longest_burst: u64,
+        drops: LinkDrops,
+    ) -> Self {
+        let delivered = latencies_ms.len() as u64;
+        DistanceStats {
+            distance_m,
+            sent,
+            delivered,
+            pdr: if sent == 0 {
+                0.0
+            } else {
+                delivered as f64 / sent as f64
+            },
+            longest_burst,
+            latency_ms: Percentiles {
+                p50: percentile(latencies_ms, 50.0),
+                p95: percentile(latencies_ms, 95.0),
+                p99: percentile(latencies_ms, 99.0),
+            },
+            collisions: None,
+            access_delay_ms: None,
+            busy_ratio: None,
+            contenders: None,
+            drops,
+        }
+    }
+}
+
 /// The `channel` runs of `characterize`: the contenders and frame size.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Contention {
@@ -286,29 +321,13 @@ pub fn characterize_channel(
         longest = longest.max(run.max(u64::from(packets - next.min(packets))));
         let mut latencies: Vec<f64> = got.iter().map(|g| g.1).collect();
         latencies.sort_by(f64::total_cmp);
-        let sent = u64::from(packets);
-        let delivered = latencies.len() as u64;
         let drops = m.watched_drops().clone();
         out.push(DistanceStats {
-            distance_m: d,
-            sent,
-            delivered,
-            pdr: if sent == 0 {
-                0.0
-            } else {
-                delivered as f64 / sent as f64
-            },
-            longest_burst: longest,
-            latency_ms: Percentiles {
-                p50: percentile(&latencies, 50.0),
-                p95: percentile(&latencies, 95.0),
-                p99: percentile(&latencies, 99.0),
-            },
             collisions: Some(drops.by_name("collision")),
             access_delay_ms: node(tx).and_then(|n| n.access_delay_ms_mean),
             busy_ratio: node(rx).map(|n| n.cbr_mean),
             contenders: Some(c.contenders),
-            drops,
+            ..DistanceStats::new(d, u64::from(packets), &latencies, longest, drops)
         });
     }
     Ok(out)
@@ -360,29 +379,13 @@ pub fn characterize(
             }
         }
         latencies.sort_by(f64::total_cmp);
-        let sent = u64::from(packets);
-        let delivered = latencies.len() as u64;
-        out.push(DistanceStats {
-            distance_m: d,
-            sent,
-            delivered,
-            pdr: if sent == 0 {
-                0.0
-            } else {
-                delivered as f64 / sent as f64
-            },
-            longest_burst: longest,
-            latency_ms: Percentiles {
-                p50: percentile(&latencies, 50.0),
-                p95: percentile(&latencies, 95.0),
-                p99: percentile(&latencies, 99.0),
-            },
-            collisions: None,
-            access_delay_ms: None,
-            busy_ratio: None,
-            contenders: None,
+        out.push(DistanceStats::new(
+            d,
+            u64::from(packets),
+            &latencies,
+            longest,
             drops,
-        });
+        ));
     }
     Ok(out)
 }
