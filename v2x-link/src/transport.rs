@@ -710,9 +710,11 @@ impl UdpTransport {
     }
 
     /// Stops the receive loop, leaves the group and returns the final
-    /// counters (frames still pending are counted as `shutdown_pending`,
-    /// frames delivered but not taken are discarded with the channel).
-    pub async fn close(self) -> Counters {
+    /// counters: frames still pending, and frames handed over that the node
+    /// never took (the one [`UdpTransport::recv`] was holding for its time,
+    /// those left in the channel), are counted as `shutdown_pending`, not
+    /// delivered, so `delivered` is what the node handled.
+    pub async fn close(mut self) -> Counters {
         let counters = self.counters.clone();
         let last = match self.receiver {
             ReceiverTask::Tokio { shutdown, task } => {
@@ -726,12 +728,21 @@ impl UdpTransport {
                     .map_err(|_| "the delivery thread ended without its counters".to_owned())
             }
         };
+        // Frames handed over (counted delivered) that the node never took:
+        // the one `recv` held for its time, and those left in the channel.
+        let mut untaken = u64::from(self.held.take().is_some());
+        while self.deliveries.try_recv().is_ok() {
+            untaken += 1;
+        }
         match last {
             Ok(mut c) => {
                 // The sender may have counted after the loop's last copy.
                 let now = counters.snapshot();
                 c.sent = now.sent;
                 c.send_errors = now.send_errors;
+                let untaken = untaken.min(c.rx.delivered);
+                c.rx.delivered -= untaken;
+                c.rx.dropped.add_n(crate::LinkDrop::Shutdown, untaken);
                 c
             }
             Err(e) => {
