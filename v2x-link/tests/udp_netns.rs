@@ -312,9 +312,14 @@ fn frames_are_held_to_their_delivery_time_never_early() {
                     "frame {seq} handed over {} µs before its delivery time",
                     d.info.at.micros() - taken.micros()
                 );
-                // The kernel's receive timestamp, well before the 5 ms.
+                // The kernel's receive timestamp, well before the 5 ms. It is
+                // mapped onto the emulation clock through the datagram's age
+                // (kernel wall clock against a fresh reading of it), which can
+                // put it a few µs before the sender's stamp: a clean-clone CI
+                // run saw 6 µs. 100 µs of slack, far below the 5 ms.
                 assert!(
-                    d.received_at >= d.info.tx_time && d.received_at < d.info.at,
+                    d.received_at + Duration::from_micros(100) >= d.info.tx_time
+                        && d.received_at < d.info.at,
                     "frame {seq}: tx {} rx {} at {}",
                     d.info.tx_time.micros(),
                     d.received_at.micros(),
