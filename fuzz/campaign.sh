@@ -7,26 +7,34 @@
 #   date seed target executions exec/s result
 # and copies nothing: a finding stays in fuzz/artifacts/<target>/ (fix it, then move the
 # input to tests/data/fuzz/). Runs one target at a time on one core; `nice` it to share.
+# Built without AddressSanitizer by default (SANITIZER=none, in its own target-none/): our
+# crates forbid `unsafe`, the failures sought are panics, aborts, hangs (-timeout) and
+# memory (-rss_limit_mb; -malloc_limit_mb needs a sanitizer's malloc hooks), and the
+# executions run 3.4-5x faster (receive_path 655 -> 2,250/s, uper_roundtrip 2,819 ->
+# 11,988/s here). SANITIZER=address gives cargo fuzz's default, as CI's fuzz/run.sh runs.
 #
-#   fuzz/campaign.sh                 # all targets, 1e7 each (hours: receive_path runs a few
-#                                    # hundred executions a second)
+#   fuzz/campaign.sh                 # all targets, 1e7 each (hours: receive_path runs about
+#                                    # 2,000 executions a second)
 #   RUNS=1000000 fuzz/campaign.sh spdu_verify wsmp_dot2
 set -uo pipefail
 cd "$(dirname "$0")"
 export RUSTC_BOOTSTRAP=1
 RUNS=${RUNS:-10000000}
 SEED=${FUZZ_SEED:-$(date -u +%Y%m%d)}
+SANITIZER=${SANITIZER:-none}
+BUILD=(-s "$SANITIZER")
+[ "$SANITIZER" = address ] || BUILD+=(--target-dir "target-$SANITIZER")
 ALL=(uper_decode uper_roundtrip wsmp_dot2 link_frame obu_datagram receive_path spdu_verify)
 TARGETS=("$@")
 [ ${#TARGETS[@]} -eq 0 ] && TARGETS=("${ALL[@]}")
-cargo fuzz build || exit 1
+cargo fuzz build "${BUILD[@]}" || exit 1
 [ -d corpus/uper_decode ] || python3 make_corpus.py || exit 1
 failed=0
 for t in "${TARGETS[@]}"; do
   mkdir -p "artifacts/$t" "corpus/$t"
   before=$(ls "artifacts/$t" | wc -l)
   log=$(mktemp)
-  cargo fuzz run "$t" "corpus/$t" -- -seed="$SEED" -runs="$RUNS" -timeout=10 \
+  cargo fuzz run "${BUILD[@]}" "$t" "corpus/$t" -- -seed="$SEED" -runs="$RUNS" -timeout=10 \
     -rss_limit_mb=2048 -malloc_limit_mb=64 -print_final_stats=1 >"$log" 2>&1
   runs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$log" | grep -o '[0-9]*$')
   rate=$(grep -o 'stat::average_exec_per_sec: *[0-9]*' "$log" | grep -o '[0-9]*$')
@@ -35,7 +43,7 @@ for t in "${TARGETS[@]}"; do
   else
     result="clean"
   fi
-  echo "$(date -u +%FT%TZ) seed=$SEED $t ${runs:-?} ${rate:-?}/s $result" | tee -a campaign.log
+  echo "$(date -u +%FT%TZ) seed=$SEED sanitizer=$SANITIZER $t ${runs:-?} ${rate:-?}/s $result" | tee -a campaign.log
   rm -f "$log"
 done
 exit $failed

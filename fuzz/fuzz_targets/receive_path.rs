@@ -14,9 +14,7 @@ use v2x_sim::fuzzing::receive_path::ReceivePath;
 
 fn scenario() -> &'static Scenario {
     static SCENARIO: OnceLock<Scenario> = OnceLock::new();
-    SCENARIO.get_or_init(|| {
-        Scenario::from_toml_str(include_str!("../../scenarios/quick.toml"), &[]).unwrap()
-    })
+    SCENARIO.get_or_init(|| ReceivePath::scenario(include_str!("../../scenarios/quick.toml")))
 }
 
 /// The path 20 s in, built once; each input runs on a fresh clone of it

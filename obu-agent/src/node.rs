@@ -53,6 +53,8 @@ pub struct ObuParams {
     /// 1609.2: its credential (signs its BSMs) and trust (verifies every
     /// frame before decoding it); unsecured unless set.
     pub security: NodeSecurity,
+    /// Period of its BSMs ([`BSM_INTERVAL`], 10 Hz, unless set).
+    pub bsm_interval: std::time::Duration,
 }
 
 impl ObuParams {
@@ -74,6 +76,7 @@ impl ObuParams {
             sim: scenario.sim_config(profile),
             max_future_s: crate::validate::MAX_FUTURE_S,
             security: NodeSecurity::unsecured(),
+            bsm_interval: BSM_INTERVAL,
         }
     }
 
@@ -136,7 +139,11 @@ pub struct ObuNode {
 
 impl ObuNode {
     /// The agent `params` describe.
+    ///
+    /// # Panics
+    /// When `params.bsm_interval` is zero.
     pub fn new(params: ObuParams) -> Self {
+        assert!(!params.bsm_interval.is_zero(), "a BSM period of zero");
         let epoch = params.epoch;
         ObuNode {
             truth: params.sim.queue,
@@ -401,7 +408,7 @@ impl Node for ObuNode {
         if !self.done && self.next_bsm <= now {
             self.send_bsm(now);
             while self.next_bsm <= now {
-                self.next_bsm = self.next_bsm + BSM_INTERVAL;
+                self.next_bsm = self.next_bsm + self.p.bsm_interval;
             }
         }
     }

@@ -44,7 +44,9 @@ fn own_id_and_garbage_are_counted_not_lost() {
 fn receive_path_sequences_keep_the_bounds() {
     use rand::{Rng, SeedableRng};
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
-    let scenario = Scenario::load(&root.join("scenarios/quick.toml"), &[]).unwrap();
+    let scenario = v2x_sim::fuzzing::receive_path::ReceivePath::scenario(
+        &std::fs::read_to_string(root.join("scenarios/quick.toml")).unwrap(),
+    );
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(13);
     // As the fuzz target runs them: each on a clone of one path.
     let prototype = v2x_sim::fuzzing::receive_path::ReceivePath::new(&scenario);

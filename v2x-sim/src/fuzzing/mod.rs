@@ -33,13 +33,19 @@ pub struct DatagramHarness {
 /// drained: on quick.toml the car is then 400 m along, in range of the RSU.
 /// Returns the agent, the scenario's time zero and "now".
 pub fn agent_in_range(scenario: &Scenario) -> (ObuNode, Instant, Instant) {
+    agent_in_range_with(scenario, obu_agent::BSM_INTERVAL)
+}
+
+/// [`agent_in_range`] with the agent's own BSMs every `bsm_interval`.
+pub fn agent_in_range_with(
+    scenario: &Scenario,
+    bsm_interval: Duration,
+) -> (ObuNode, Instant, Instant) {
     let epoch = Instant::from_millis(scenario.run.start_unix_ms);
-    let mut obu = ObuNode::new(ObuParams::from_scenario(
-        scenario,
-        dsh::Profile::SingleSigmoid,
-        EGO_ID,
-        epoch,
-    ));
+    let mut obu = ObuNode::new(ObuParams {
+        bsm_interval,
+        ..ObuParams::from_scenario(scenario, dsh::Profile::SingleSigmoid, EGO_ID, epoch)
+    });
     let now = epoch + Duration::from_secs(20);
     obu.handle_timeout(now);
     while obu.poll_transmit(now).is_some() {}

@@ -31,7 +31,12 @@ use v2x_link::transport::Receiver;
 use v2x_link::{GeoPos, Instant, Node, NodeId, RadioModel, TxMeta};
 use v2x_scenario::Scenario;
 
-use super::agent_in_range;
+use super::agent_in_range_with;
+
+/// The agent's own BSMs once every 10 s here, not at 10 Hz: encoding them
+/// was 69 % of the target's time in a profile (1,200 BSMs for an input that
+/// covers its 120 s), and what the agent sends is not the receive path.
+pub const EGO_BSM_INTERVAL: Duration = Duration::from_secs(10);
 
 /// Simulated time one input may cover at most.
 const MAX_SPAN: Duration = Duration::from_secs(120);
@@ -50,9 +55,19 @@ pub struct ReceivePath {
 }
 
 impl ReceivePath {
-    /// A fresh receive path on `scenario` (quick.toml), 20 s in.
+    /// The scenario the target and its regression test run: quick.toml with
+    /// the agent's control step at 100 ms (`run.dt_s = 0.1`, ten times
+    /// quick.toml's). The bounds under test are the receiver's and the
+    /// agent's tables, not the vehicle's dynamics; most of an input's cost
+    /// is the simulated time it covers (see [`EGO_BSM_INTERVAL`]).
+    pub fn scenario(quick_toml: &str) -> Scenario {
+        Scenario::from_toml_str(quick_toml, &["run.dt_s=0.1".to_string()])
+            .expect("quick.toml with a 100 ms step is valid")
+    }
+
+    /// A fresh receive path on `scenario` (see [`ReceivePath::scenario`]), 20 s in.
     pub fn new(scenario: &Scenario) -> Self {
-        let (obu, epoch, now) = agent_in_range(scenario);
+        let (obu, epoch, now) = agent_in_range_with(scenario, EGO_BSM_INTERVAL);
         let model = RadioModel::new(&scenario.link, scenario.run.seed, obu.id(), epoch)
             .expect("the scenario's link is valid");
         let mut rsu = SenderNode::rsu(scenario, 0, epoch, scenario.run.psid)
