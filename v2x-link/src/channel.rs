@@ -9,8 +9,12 @@
 //!   PSDU is the WSM plus [`MAC_OVERHEAD_OCTETS`].
 //! - Reception ([`min_sinr`]): a frame is received when its SINR, against
 //!   the noise floor and the sum of every overlapping frame's power at the
-//!   receiver, stays at or above the rate's capture threshold
-//!   ([`capture_threshold_db`]) over its whole airtime.
+//!   receiver, stays at or above the capture threshold ([`capture_db`])
+//!   over its whole airtime. With `frame_capture = false` a receiver also
+//!   locks onto the first frame whose preamble it detects (at least
+//!   `sensitivity_dbm`, and [`PREAMBLE_DETECT_SNR_DB`] over the noise and
+//!   what is on air) and loses every frame that starts while it is locked,
+//!   however strong: ns-3's PHY without a frame capture model.
 //! - Channel access ([`Edca`]): EDCA with the `dot11OCBActivated` default
 //!   parameter set, slot 13 µs, SIFS 32 µs.
 //! - Channel busy ratio ([`BusyWindows`]): busy time per 100 ms window.
@@ -53,6 +57,11 @@ pub const RATES: [(f64, u64, f64); 8] = [
     (27.0, 216, -68.0),
 ];
 
+/// The SNR (dB) over the first symbols at which a receiver detects a
+/// preamble and locks onto the frame, with `frame_capture = false`: ns-3's
+/// `ThresholdPreambleDetectionModel` default (`Threshold` 4 dB).
+pub const PREAMBLE_DETECT_SNR_DB: f64 = 4.0;
+
 /// The noise the standard's sensitivities assume, in dBm: kTB of 10 MHz
 /// (-104 dBm) plus a 10 dB noise figure and a 5 dB implementation margin
 /// (802.11-2016 17.3.10.2).
@@ -77,13 +86,24 @@ pub fn capture_threshold_db(rate_mbps: f64) -> Option<f64> {
 }
 
 /// The capture threshold (dB) a `[link]` table uses: `capture_threshold_db`
-/// if set, else the rate's ([`capture_threshold_db`]; 7 dB for a rate
-/// validation would refuse).
+/// if set, else the SINR at which a lone frame at `sensitivity_dbm` is just
+/// decoded at 6 Mb/s (`sensitivity_dbm - noise_floor_dbm`, 5 dB with the
+/// defaults), shifted for the other rates by the difference of their
+/// standard thresholds ([`capture_threshold_db`]: -3 dB at 3 Mb/s, +14 dB
+/// at 27 Mb/s). So `sensitivity_dbm` stays the decode floor of a lone
+/// frame at the DSRC rate, as in the other models. (Until 2026-12-22 the
+/// default was the standard's 7 dB at 6 Mb/s over the -99 dBm floor: a
+/// floor of -92 dBm that left `sensitivity_dbm` unused, and 0.16 of PDR
+/// below ns-3 at 900 m; BENCHMARKS.md, "Channel model against ns-3".)
 pub fn capture_db(config: &LinkConfig) -> f64 {
-    config
-        .capture_threshold_db
-        .or_else(|| capture_threshold_db(config.data_rate_mbps))
-        .unwrap_or(7.0)
+    if let Some(db) = config.capture_threshold_db {
+        return db;
+    }
+    let base = config.sensitivity_dbm - config.noise_floor_dbm;
+    let shift = capture_threshold_db(config.data_rate_mbps)
+        .zip(capture_threshold_db(6.0))
+        .map_or(0.0, |(r, six)| r - six);
+    base + shift
 }
 
 /// Airtime (µs) of a frame carrying `wsm_octets` of WSM at `rate_mbps`:
@@ -97,7 +117,7 @@ pub fn airtime_us(wsm_octets: usize, rate_mbps: f64) -> Option<u64> {
 
 /// Where a lone frame stops being decodable on average: the distance at
 /// which the mean log-distance power falls to the larger of
-/// `sensitivity_dbm` and the noise floor plus the capture threshold (823 m
+/// `sensitivity_dbm` and the noise floor plus the capture threshold (1014.8 m
 /// with the defaults).
 pub fn decode_range_m(config: &LinkConfig) -> f64 {
     let floor = config
@@ -344,11 +364,20 @@ mod tests {
         assert_eq!(capture_threshold_db(3.0), Some(4.0));
         assert_eq!(capture_threshold_db(6.0), Some(7.0));
         assert_eq!(capture_threshold_db(27.0), Some(21.0));
+        // The default: -94 - -99 = 5 dB at 6 Mb/s, the rates' differences
+        // beside it.
+        assert_eq!(capture_db(&LinkConfig::default()), 5.0);
         let c = LinkConfig {
             data_rate_mbps: 12.0,
             ..LinkConfig::default()
         };
-        assert_eq!(capture_db(&c), 12.0);
+        assert_eq!(capture_db(&c), 10.0);
+        let c3 = LinkConfig {
+            data_rate_mbps: 3.0,
+            sensitivity_dbm: -92.0,
+            ..LinkConfig::default()
+        };
+        assert_eq!(capture_db(&c3), 4.0);
         let c = LinkConfig {
             capture_threshold_db: Some(10.0),
             ..c
@@ -358,9 +387,15 @@ mod tests {
 
     #[test]
     fn decode_range_of_the_defaults() {
-        // -92 dBm = 20 - 47.86 - 22 log10(d): d = 10^(64.14 / 22) = 823 m.
+        // -94 dBm = 20 - 47.86 - 22 log10(d): d = 10^(66.14 / 22) = 1014.8 m.
         let d = decode_range_m(&LinkConfig::default());
-        assert!((d - 823.1).abs() < 0.5, "{d}");
+        assert!((d - 1014.8).abs() < 0.5, "{d}");
+        // With the standard's 7 dB: -92 dBm, 823 m.
+        let c = LinkConfig {
+            capture_threshold_db: Some(7.0),
+            ..LinkConfig::default()
+        };
+        assert!((decode_range_m(&c) - 823.1).abs() < 0.5);
     }
 
     #[test]

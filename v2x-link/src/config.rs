@@ -175,9 +175,16 @@ pub struct LinkConfig {
     /// a 5 dB noise figure.
     pub noise_floor_dbm: f64,
     /// `model = "channel"`: the SINR (dB) a frame needs over its whole
-    /// airtime; default (absent): the rate's threshold,
-    /// [`crate::channel::capture_threshold_db`].
+    /// airtime; default (absent): `sensitivity_dbm - noise_floor_dbm` at
+    /// 6 Mb/s, shifted for the other rates ([`crate::channel::capture_db`]).
     pub capture_threshold_db: Option<f64>,
+    /// `model = "channel"`: frame capture (default on). On, every frame is
+    /// judged by its own SINR over its airtime, so a stronger frame that
+    /// starts during a weaker one is still received (most 802.11p chipsets
+    /// restart on it). Off, a receiver locks onto the first frame whose
+    /// preamble it detects and loses every frame that starts during it, as
+    /// ns-3's PHY does without a frame capture model.
+    pub frame_capture: bool,
     /// `model = "channel"`: carrier sense on a decodable preamble (dBm): a
     /// node senses the medium busy while any one frame reaches it at least
     /// this strong (802.11-2016 17.3.10.6: -85 dBm, the 3 Mb/s sensitivity
@@ -219,6 +226,7 @@ impl Default for LinkConfig {
             data_rate_mbps: 6.0,
             noise_floor_dbm: -99.0,
             capture_threshold_db: None,
+            frame_capture: true,
             cca_threshold_dbm: -85.0,
             cca_energy_dbm: -65.0,
             access_category: AccessCategory::Vo,
@@ -364,6 +372,15 @@ impl LinkConfig {
         within("noise_floor_dbm", self.noise_floor_dbm, -130.0, -60.0)?;
         if let Some(v) = self.capture_threshold_db {
             within("capture_threshold_db", v, -10.0, 40.0)?;
+        }
+        if self.capture_threshold_db.is_none() {
+            let v = crate::channel::capture_db(self);
+            check((-10.0..=40.0).contains(&v), "capture_threshold_db", || {
+                format!(
+                    "absent, it follows sensitivity_dbm - noise_floor_dbm (and the rate): \
+                     {v} dB, outside [-10, 40]; set it, or move those"
+                )
+            })?;
         }
         within("cca_threshold_dbm", self.cca_threshold_dbm, -110.0, -20.0)?;
         within("cca_energy_dbm", self.cca_energy_dbm, -110.0, -20.0)?;

@@ -3,9 +3,9 @@
 //!
 //! Most tests switch fading off, so powers are the mean log-distance ones
 //! and each outcome follows from the geometry. With the defaults (20 dBm,
-//! 47.86 dB at 1 m, exponent 2.2, noise -99 dBm, 7 dB at 6 Mb/s, CCA
+//! 47.86 dB at 1 m, exponent 2.2, noise -99 dBm, 5 dB at 6 Mb/s, CCA
 //! -85 dBm) a frame is sensed within 395 m and decodable alone within
-//! 823 m (-92 dBm: 7 dB over the noise).
+//! 1015 m (-94 dBm: the sensitivity, 5 dB over the noise).
 
 use std::collections::BTreeMap;
 
@@ -121,6 +121,49 @@ fn a_much_stronger_frame_is_captured_the_weaker_lost() {
     let mut m = medium(&channel(), 1, &[(1, -5.0), (2, 0.0), (3, 200.0)]);
     send(&mut m, 3, 0, T1);
     assert!(drain(&mut m).iter().any(|d| d.0 == 2 && d.1 == 3));
+}
+
+#[test]
+fn without_frame_capture_a_receiver_locked_onto_a_weak_frame_loses_a_strong_one() {
+    // A 600 m from B (-89 dBm: 10 dB over the noise, decodable alone), C
+    // 5 m from B (-63 dBm) and 605 m from A, so neither senses the other.
+    // C starts 50 µs into A's frame.
+    let nodes = [(1, -600.0), (2, 0.0), (3, 5.0)];
+    let t2 = T1 + std::time::Duration::from_micros(50);
+    let at_b = |cfg: &LinkConfig, a_at: Instant, c_at: Instant| -> Vec<u32> {
+        let mut m = medium(cfg, 1, &nodes);
+        send(&mut m, 1, 0, a_at);
+        send(&mut m, 3, 0, c_at);
+        drain(&mut m)
+            .into_iter()
+            .filter(|d| d.0 == 2)
+            .map(|d| d.1)
+            .collect()
+    };
+    let capture = channel();
+    let lock = LinkConfig {
+        frame_capture: false,
+        ..channel()
+    };
+    // With frame capture (the default) B receives C's; A's is lost.
+    assert_eq!(at_b(&capture, T1, t2), [3]);
+    // Locked onto A's preamble, B loses C's too, and A's to C's power.
+    assert_eq!(at_b(&lock, T1, t2), Vec::<u32>::new());
+    // C after A's end: B is free again and receives it (A's delivery went
+    // by before C's send, in `advance_to`).
+    let after = T1 + std::time::Duration::from_micros(airtime_us(WSM, 6.0).unwrap() + 10);
+    assert_eq!(at_b(&lock, T1, after), [3]);
+    // A preamble B cannot detect (A 1100 m away, -94.8 dBm, below the
+    // sensitivity) does not lock it: C's is received.
+    let mut m = medium(&lock, 1, &[(1, -1100.0), (2, 0.0), (3, 5.0)]);
+    send(&mut m, 1, 0, T1);
+    send(&mut m, 3, 0, t2);
+    let got: Vec<u32> = drain(&mut m)
+        .into_iter()
+        .filter(|d| d.0 == 2)
+        .map(|d| d.1)
+        .collect();
+    assert_eq!(got, [3]);
 }
 
 #[test]
@@ -283,7 +326,7 @@ fn pdr_falls_as_contenders_grow() {
     let (p300, c300) = pdr_with_contenders(300, 3);
     eprintln!("pdr {p0} {p100} {p300}, collisions {c0} {c100} {c300}");
     // Alone, 300 m away: the fading (m = 0.75) loses about one frame in
-    // ten below the 7 dB SNR.
+    // ten below the 5 dB SNR (the -94 dBm sensitivity).
     assert!(p0 > 0.75, "{p0}");
     assert_eq!(c0, 0);
     assert!(p100 < p0 && p300 < p100, "{p0} {p100} {p300}");
@@ -341,16 +384,19 @@ fn a_transmit_only_node_is_offered_nothing_but_still_senses_and_collides() {
     m.add_transmit_only(NodeId(2), origin()).unwrap();
     m.add_node(NodeId(3), origin().offset(0.0, 100.0, 0.0))
         .unwrap();
-    // A and B start together: C gets neither (collision), B nothing.
+    // A and B start together: at C, B's frame (100 m, -71.9 dBm) is 6.6 dB
+    // over A's (200 m, -78.5 dBm), above the 5 dB threshold: C captures B's
+    // and loses A's; B gets nothing.
     send(&mut m, 1, 0, T1);
     send(&mut m, 2, 0, T1);
     let got = drain(&mut m);
     assert!(got.iter().all(|d| d.0 != 2), "{got:?}");
-    assert!(!got.iter().any(|d| d.0 == 3), "{got:?}");
+    let at_c: Vec<u32> = got.iter().filter(|d| d.0 == 3).map(|d| d.1).collect();
+    assert_eq!(at_c, [2], "{got:?}");
     let s = m.stats();
-    // A's frame at C and B's at A and C: three collisions, A half-duplex
-    // for B's frame; nothing counted for B as a receiver.
-    assert_eq!(s.dropped.by_name("collision"), 2, "{}", s.dropped);
+    // A's frame at C lost to B's, A half-duplex for B's frame; nothing
+    // counted for B as a receiver.
+    assert_eq!(s.dropped.by_name("collision"), 1, "{}", s.dropped);
     assert_eq!(s.dropped.by_name("half_duplex"), 1, "{}", s.dropped);
     assert_eq!(s.considered, 3, "A's frame at C, B's at A and C");
     // B handed a frame 50 µs into A's defers on its carrier sense: both

@@ -58,7 +58,7 @@ use rand_chacha::ChaCha8Rng;
 use super::Medium;
 use crate::channel::{
     airtime_us, capture_db, min_sinr, mw, BusyWindows, ChannelReport, Edca, NodeChannel,
-    TransmitOnlyChannel, SLOT_US,
+    TransmitOnlyChannel, PREAMBLE_DETECT_SNR_DB, SLOT_US,
 };
 use crate::config::LinkConfig;
 use crate::counts::percentile;
@@ -73,6 +73,12 @@ use crate::types::{Instant, NodeId, TxMeta};
 struct Params {
     rate_mbps: f64,
     capture: f64,
+    /// `frame_capture = false`: lock onto the first detected preamble.
+    lock_on: bool,
+    /// Preamble detection (lock-on only): `sensitivity_dbm` and
+    /// [`PREAMBLE_DETECT_SNR_DB`], linear.
+    detect_mw: f64,
+    detect_snr: f64,
     noise_mw: f64,
     cca_dbm: f64,
     energy_mw: f64,
@@ -104,6 +110,9 @@ struct Mac {
     busy: bool,
     busy_since: Instant,
     idle_since: Instant,
+    /// `frame_capture = false`: receiving the frame it locked onto until
+    /// then.
+    locked_until: Instant,
     windows: BusyWindows,
     delays_us: Vec<u64>,
     sent: u64,
@@ -138,6 +147,9 @@ struct AirRx {
     mw: f64,
     preamble: bool,
     prelim: Delivery,
+    /// Lock-on: the receiver was locked onto another frame, or missed this
+    /// one's preamble, so it cannot receive it.
+    blocked: bool,
 }
 
 /// A transmission on air (or ended less than a longest airtime ago).
@@ -186,6 +198,9 @@ impl ChannelState {
             params: Params {
                 rate_mbps: config.data_rate_mbps,
                 capture: 10f64.powf(capture_db(config) / 10.0),
+                lock_on: !config.frame_capture,
+                detect_mw: mw(config.sensitivity_dbm),
+                detect_snr: 10f64.powf(PREAMBLE_DETECT_SNR_DB / 10.0),
                 noise_mw: mw(config.noise_floor_dbm),
                 cca_dbm: config.cca_threshold_dbm,
                 energy_mw: mw(config.cca_energy_dbm),
@@ -223,6 +238,7 @@ impl ChannelState {
             busy: false,
             busy_since: self.epoch,
             idle_since: self.epoch,
+            locked_until: self.epoch,
             windows: BusyWindows::new(self.epoch.micros()),
             delays_us: Vec::new(),
             sent: 0,
@@ -555,6 +571,7 @@ impl Medium {
                 mw: mw(dbm),
                 preamble: dbm >= cca,
                 prelim,
+                blocked: false,
             });
         }
         let others = self.listeners - usize::from(sender.is_some_and(|s| self.nodes[s].listens));
@@ -595,8 +612,22 @@ impl Medium {
         for slot in resting {
             ch.rest(slot);
         }
-        for r in &rx {
+        let p = &ch.params;
+        let (lock_on, detect_mw, detect_snr, noise) =
+            (p.lock_on, p.detect_mw, p.detect_snr, p.noise_mw);
+        for r in &mut rx {
             let mac = &mut ch.macs[r.slot];
+            if lock_on {
+                // Against what was on air before this frame.
+                let detected = matches!(r.prelim, Delivery::Deliver { .. })
+                    && r.mw >= detect_mw
+                    && r.mw >= detect_snr * (noise + mac.sensed_mw);
+                if mac.locked_until <= t && !mac.transmitting && detected {
+                    mac.locked_until = end;
+                } else {
+                    r.blocked = true;
+                }
+            }
             mac.on_air += 1;
             mac.sensed_mw += r.mw;
             mac.preambles += u32::from(r.preamble);
@@ -669,6 +700,10 @@ impl Medium {
             };
             if overlapping.iter().any(|&j| ch.air[j].sender == r.slot) {
                 decided.push((r.slot, Err(LossReason::HalfDuplex)));
+                continue;
+            }
+            if r.blocked {
+                decided.push((r.slot, Err(LossReason::Collision)));
                 continue;
             }
             interferers.clear();
