@@ -9,9 +9,10 @@ use v2x_codec::Message;
 use v2x_link::security::{Inbound, NodeSecurity, Outbound};
 use v2x_link::wsm::{self, DropReason, Implausible};
 use v2x_link::{GeoPos, Instant, Node, NodeId, RxInfo, Transmit, TxMeta};
-use v2x_scenario::{Road, Scenario};
+use v2x_scenario::{CongestionAlgorithm, Road, Scenario};
 
 use crate::bsm::{car_bsm, BSM_INTERVAL};
+use crate::congestion::{J2945Params, J2945};
 use crate::consistency::Consistency;
 use crate::stats::{MessageStats, MAX_AGE_SAMPLES};
 use crate::validate::{check_header, queue_reports};
@@ -53,8 +54,12 @@ pub struct ObuParams {
     /// 1609.2: its credential (signs its BSMs) and trust (verifies every
     /// frame before decoding it); unsecured unless set.
     pub security: NodeSecurity,
-    /// Period of its BSMs ([`BSM_INTERVAL`], 10 Hz, unless set).
+    /// Period of its BSMs ([`BSM_INTERVAL`], 10 Hz, unless set), when it
+    /// runs no congestion control.
     pub bsm_interval: std::time::Duration,
+    /// `[congestion] algorithm = "j2945_1"`: its BSMs' inter-transmit time
+    /// and power follow SAE J2945/1, as the `[traffic]` cars' do.
+    pub congestion: Option<J2945Params>,
 }
 
 impl ObuParams {
@@ -77,6 +82,8 @@ impl ObuParams {
             max_future_s: crate::validate::MAX_FUTURE_S,
             security: NodeSecurity::unsecured(),
             bsm_interval: BSM_INTERVAL,
+            congestion: (scenario.congestion.algorithm == CongestionAlgorithm::J2945_1)
+                .then(J2945Params::default),
         }
     }
 
@@ -135,6 +142,8 @@ pub struct ObuNode {
     stats: MessageStats,
     outbound: Outbound,
     inbound: Inbound,
+    /// SAE J2945/1 congestion control of its BSMs, if it runs one.
+    cc: Option<J2945>,
 }
 
 impl ObuNode {
@@ -164,6 +173,7 @@ impl ObuNode {
             stats: MessageStats::default(),
             outbound: Outbound::new(&params.security),
             inbound: Inbound::new(&params.security),
+            cc: params.congestion.map(|c| J2945::new(c, epoch)),
             p: params,
         }
     }
@@ -196,6 +206,7 @@ impl ObuNode {
         let (metrics, activation) = self.ego.finish(self.travel_time_s);
         let mut stats = self.stats.clone();
         stats.verify = self.inbound.counts();
+        stats.congestion = self.cc.as_ref().map(|cc| cc.stats().clone());
         stats.finish();
         (metrics, activation, stats)
     }
@@ -279,7 +290,23 @@ impl ObuNode {
         Ok(())
     }
 
-    fn send_bsm(&mut self, now: Instant) {
+    /// Whether it runs congestion control (and so wants the busy ratio).
+    pub fn has_congestion_control(&self) -> bool {
+        self.cc.is_some()
+    }
+
+    /// The channel busy ratio its radio measured (`windows` 100 ms windows
+    /// closed so far, their ratios summing to `busy_sum`), for its
+    /// congestion control; ignored without one.
+    pub fn channel_busy(&mut self, windows: u64, busy_sum: f64) {
+        if let Some(cc) = &mut self.cc {
+            cc.channel_busy(windows, busy_sum);
+        }
+    }
+
+    /// Builds the BSM of `now`; returns the congestion control's
+    /// inter-transmit time, if it runs one.
+    fn send_bsm(&mut self, now: Instant) -> Option<Duration> {
         let st = self.ego.state();
         self.msg_cnt = (self.msg_cnt + 1) % 128;
         let message = car_bsm(
@@ -292,12 +319,20 @@ impl ObuNode {
             st.a_mps2,
         );
         self.seq = self.seq.wrapping_add(1);
+        let position = self.position();
+        let (itt, tx_power_dbm) = match &mut self.cc {
+            Some(cc) => {
+                let (itt, dbm) = cc.next_bsm(now, &position);
+                (Some(itt), dbm)
+            }
+            None => (None, self.p.tx_power_dbm),
+        };
         let meta = TxMeta {
             sender: self.p.id,
             seq: self.seq,
             tx_time: now,
-            position: self.position(),
-            tx_power_dbm: self.p.tx_power_dbm,
+            position,
+            tx_power_dbm,
             channel: self.p.channel,
         };
         match wsm::build_wsm_secured(&meta, self.p.psid, &message, &mut self.outbound) {
@@ -307,6 +342,7 @@ impl ObuNode {
             }
             Err(e) => tracing::error!(node = self.p.id.0, error = %e, "cannot encode BSM"),
         }
+        itt
     }
 
     fn control(&mut self) {
@@ -364,6 +400,10 @@ impl Node for ObuNode {
             self.accept(now, sender, principal, r.generated, &message)
         });
         self.accepted_last = outcome.is_ok();
+        if let (Some(cc), Ok(()), Some("vehicle_obu")) = (&mut self.cc, &outcome, kind) {
+            // A car heard, where its frame said it was.
+            cc.heard(now, rx.sender, rx.position);
+        }
         let reports_queue = outcome.is_ok() && kind.is_some_and(|k| k != "vehicle_obu");
         let s = self.stats.sender(sender, outcome.is_ok(), reports_queue);
         if let Some(k) = kind {
@@ -406,9 +446,13 @@ impl Node for ObuNode {
             }
         }
         if !self.done && self.next_bsm <= now {
-            self.send_bsm(now);
-            while self.next_bsm <= now {
-                self.next_bsm = self.next_bsm + self.p.bsm_interval;
+            match self.send_bsm(now) {
+                Some(itt) => self.next_bsm = now + itt.max(Duration::from_millis(1)),
+                None => {
+                    while self.next_bsm <= now {
+                        self.next_bsm = self.next_bsm + self.p.bsm_interval;
+                    }
+                }
             }
         }
     }

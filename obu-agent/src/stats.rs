@@ -53,6 +53,9 @@ pub struct MessageStats {
     /// Its 1609.2 verifier (absent when it does not verify).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub verify: Option<VerifyCounts>,
+    /// Its BSMs' congestion control (`[congestion] algorithm = "j2945_1"`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub congestion: Option<crate::congestion::CongestionStats>,
 }
 
 impl MessageStats {

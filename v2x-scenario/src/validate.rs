@@ -338,9 +338,8 @@ impl Scenario {
             ));
         }
         match &self.traffic {
-            None => Err(ScenarioError::Congestion(
-                "needs a [traffic] table (it controls the traffic cars' BSMs)",
-            )),
+            // The ego's BSMs alone.
+            None => Ok(()),
             Some(t) if t.receive == crate::TrafficReceive::None => Err(ScenarioError::Congestion(
                 "needs traffic.receive = \"decode\" (it counts the cars heard)",
             )),
@@ -776,7 +775,6 @@ position_m = 1000.0
         );
         for (sets, needs) in [
             (vec![cars], "link.model"),
-            (vec!["link.model=\"channel\""], "[traffic]"),
             (
                 vec![cars, "link.model=\"channel\"", "traffic.receive=\"none\""],
                 "traffic.receive",
@@ -788,5 +786,7 @@ position_m = 1000.0
             assert!(e.contains(needs), "{sets:?}: {e}");
         }
         assert!(load(&["congestion.algorithm=\"dcc\""]).is_err());
+        // Without cars it runs the ego's BSMs alone.
+        assert!(load(&["link.model=\"channel\"", "congestion.algorithm=\"j2945_1\""]).is_ok());
     }
 }

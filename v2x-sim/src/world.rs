@@ -405,6 +405,13 @@ impl World {
             }
         }
         for i in 0..self.nodes.len() {
+            if let AnyNode::Obu(o) = &mut self.nodes[i] {
+                if o.has_congestion_control() && o.poll_timeout().is_some_and(|t| t <= now) {
+                    if let Some((windows, busy)) = self.medium.channel_busy_windows(o.id(), now) {
+                        o.channel_busy(windows, busy);
+                    }
+                }
+            }
             let node = self.nodes[i].node();
             if node.poll_timeout().is_some_and(|t| t <= now) {
                 node.handle_timeout(now);

@@ -152,3 +152,35 @@ fn j2945_1_congestion_control_slows_dense_cars_and_keeps_the_warning_through() {
     assert!(c_on < 0.9 * c_off, "{c_on} vs {c_off}");
     assert!(on["messages"]["accepted"].as_u64().unwrap() > 0);
 }
+
+#[test]
+fn j2945_1_slows_the_ego_among_dense_cars_too() {
+    // The ego at 0 m among 60 cars from 60 m back to -28.5 m: it hears all
+    // of them within 100 m, so its own BSMs slow down as the cars' do.
+    let base = [
+        "traffic.vehicles=60",
+        "traffic.start_m=60",
+        "run.duration_s=4",
+        "link.model=channel",
+    ];
+    let go = |extra: &[&str]| -> serde_json::Value {
+        let sets: Vec<&str> = base.iter().chain(extra).copied().collect();
+        serde_json::from_str(&run("scale.toml", &sets)).unwrap()
+    };
+    let off = go(&[]);
+    let on = go(&["congestion.algorithm=j2945_1"]);
+    assert!(off["messages"].get("congestion").is_none());
+    let cc = &on["messages"]["congestion"];
+    let bsms = cc["bsms"].as_u64().unwrap();
+    assert_eq!(bsms, on["messages"]["bsm_sent"].as_u64().unwrap());
+    let itt_ms = cc["itt_ms_sum"].as_f64().unwrap() / bsms as f64;
+    assert!(itt_ms > 110.0 && itt_ms <= 240.0, "mean ITT {itt_ms} ms");
+    let density = cc["density_max"].as_f64().unwrap();
+    assert!(density > 30.0 && density < 61.0, "{density}");
+    let sent_off = off["messages"]["bsm_sent"].as_u64().unwrap();
+    assert!(bsms * 10 < sent_off * 9, "{bsms} BSMs against {sent_off}");
+    // Its radiated power stays at 20 dBm while the busy ratio is below 50 %.
+    let cbp = cc["cbp_max"].as_f64().unwrap();
+    let power = cc["power_dbm_sum"].as_f64().unwrap() / bsms as f64;
+    assert!(cbp < 0.5 && (power - 20.0).abs() < 1e-9, "{cbp} {power}");
+}
