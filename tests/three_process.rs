@@ -368,6 +368,54 @@ fn three_processes_on_a_lossy_link_meet_the_queue() {
 }
 
 #[test]
+fn three_processes_on_the_channel_model_share_one_channel() {
+    in_netns(
+        "three_processes_on_the_channel_model_share_one_channel",
+        || {
+            let dir = tempfile::tempdir().unwrap();
+            let run = three_processes(dir.path(), 10.0, &["link.model=channel"]);
+            let m = &run.metrics;
+            assert!(
+                m["activation_distance_m"].as_f64().is_some(),
+                "no activation: {m:#}\n{}",
+                run.logs
+            );
+            for id in ["1", "2"] {
+                let s = &m["messages"]["senders"][id];
+                assert!(
+                    s["accepted"].as_u64().unwrap_or(0) > 100,
+                    "sender {id}: {s:#}"
+                );
+            }
+            println!("agent's link: {:#}", m["link"]);
+            // Every BSM of the agent went through channel access.
+            let access = &m["link"]["access"];
+            assert_eq!(
+                access["frames"].as_u64(),
+                m["messages"]["bsm_sent"].as_u64(),
+                "{:#}",
+                m["link"]
+            );
+            // Nothing lost but to the channel and the radio (range, fading).
+            let dropped = m["link"]["dropped"].as_object().unwrap();
+            for reason in dropped.keys() {
+                assert!(
+                    [
+                        "collision",
+                        "half_duplex",
+                        "below_sensitivity",
+                        "shutdown_pending"
+                    ]
+                    .contains(&reason.as_str()),
+                    "{reason}: {:#}",
+                    m["link"]
+                );
+            }
+        },
+    );
+}
+
+#[test]
 fn three_processes_agree_with_v2x_run_on_activation() {
     in_netns("three_processes_agree_with_v2x_run_on_activation", || {
         let dir = tempfile::tempdir().unwrap();

@@ -176,13 +176,6 @@ pub async fn drive_with_input<N: Node, W: Write>(
         None => (None, None),
     };
     let mut extra_buf = vec![0u8; EXTRA_INPUT_MAX + 1];
-    if cfg.link.model == crate::config::LinkModel::Channel {
-        return Err(io::Error::new(
-            io::ErrorKind::InvalidInput,
-            "link.model: \"channel\" runs in process only (v2x run, v2x sweep, v2x link \
-             characterize): the UDP transport has no shared channel yet",
-        ));
-    }
     let model = RadioModel::new(&cfg.link, cfg.seed, node.id(), clock.start)
         .map_err(|e| io::Error::new(io::ErrorKind::InvalidInput, e.to_string()))?;
     let (position_tx, position_rx) = watch::channel(node.position());

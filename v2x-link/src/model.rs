@@ -491,6 +491,11 @@ impl RadioModel {
         &self.config
     }
 
+    /// The seed its streams derive from.
+    pub fn seed(&self) -> u64 {
+        self.seed
+    }
+
     /// The effective configuration of the pair (`tx`, this receiver).
     pub fn pair_config(&self, tx: NodeId) -> LinkConfig {
         match self.pairs.get(&tx) {

@@ -31,6 +31,7 @@
 //! last handle to the socket is dropped.
 
 #[cfg(target_os = "linux")]
+pub mod air;
 pub mod delivery;
 pub mod receiver;
 
@@ -50,7 +51,7 @@ use crate::frame::{LinkFrameRepr, MAX_DATAGRAM};
 use crate::model::RadioModel;
 use crate::types::{GeoPos, Instant, TxMeta};
 
-pub use receiver::{Delivered, DropReason, Handled, Receiver, RxCounters};
+pub use receiver::{Delivered, DropReason, Handled, Receiver, RxCounters, SharedAir};
 
 /// Default group: in 239.255.0.0/16, the IPv4 organization-local scope
 /// (RFC 2365), which routers are configured not to forward beyond a site.
@@ -241,6 +242,20 @@ impl Default for TransportConfig {
     }
 }
 
+/// `model = "channel"`: the sending side's channel access, and what the
+/// node's [`air::Air`] held.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct AccessCounters {
+    /// Frames that went through channel access.
+    pub frames: u64,
+    /// Their access delays (µs of the emulation clock): sum and largest.
+    pub delay_us_sum: u64,
+    /// The largest access delay (µs).
+    pub delay_us_max: u64,
+    /// Frames heard that were forgotten early ([`air::MAX_HEARD`] held).
+    pub heard_evicted: u64,
+}
+
 /// The transport's counters: the send side and the [`RxCounters`].
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct Counters {
@@ -248,6 +263,8 @@ pub struct Counters {
     pub sent: u64,
     /// Frames that could not be sent (oversize or a socket error).
     pub send_errors: u64,
+    /// `model = "channel"`: channel access.
+    pub access: Option<AccessCounters>,
     /// The receiving side.
     pub rx: RxCounters,
 }
@@ -416,6 +433,31 @@ impl UdpSender {
     }
 }
 
+/// Returns at `due`, not before. Far (a time scale below 1): tokio's timer,
+/// late by up to a millisecond. Near: the thread sleeps (timer slack 1 ns)
+/// to `spin` before the time and spins the rest. The sleep blocks this
+/// task's worker, at most `handover_lead`.
+async fn hold_until(due: std::time::Instant, spin: std::time::Duration) {
+    let far = std::time::Duration::from_millis(2);
+    while let Some(left) = due.checked_duration_since(std::time::Instant::now()) {
+        if left > far {
+            tokio::time::sleep(left - far).await;
+        } else {
+            #[cfg(target_os = "linux")]
+            delivery::sleep_until(due, spin);
+            #[cfg(not(target_os = "linux"))]
+            {
+                if left > spin {
+                    std::thread::sleep(left - spin);
+                }
+                while std::time::Instant::now() < due {
+                    std::hint::spin_loop();
+                }
+            }
+        }
+    }
+}
+
 /// Converts a clock time to a tokio deadline.
 fn deadline(clock: &Clock, at: Instant) -> tokio::time::Instant {
     tokio::time::Instant::now() + clock.wall_until(at)
@@ -543,6 +585,9 @@ pub struct UdpTransport {
     spin: std::time::Duration,
     /// A frame taken from the channel before its delivery time.
     held: Option<Delivered>,
+    /// `model = "channel"`: the channel this node hears (shared with its
+    /// receiving side).
+    air: Option<SharedAir>,
 }
 
 /// Whichever runs the receive side.
@@ -586,6 +631,7 @@ impl UdpTransport {
         let (out, deliveries) = mpsc::channel(config.output_capacity.max(1));
         let core = Receiver::with_limits(model, config.max_pending, config.max_pending_bytes)
             .with_max_tx_ahead(clock.scaled(receiver::MAX_TX_AHEAD));
+        let air = core.air();
         let receiver =
             Self::start_receiver(config, clock, &socket, core, position, out, &counters)?;
         Ok(UdpTransport {
@@ -596,6 +642,7 @@ impl UdpTransport {
             clock,
             spin: config.delivery_spin,
             held: None,
+            air,
         })
     }
 
@@ -643,8 +690,39 @@ impl UdpTransport {
     }
 
     /// Sends a frame; see [`UdpSender::send`].
+    ///
+    /// With `model = "channel"` the frame first goes through channel
+    /// access ([`air::Air::access`]): this waits until the medium this node
+    /// hears allows it, then stamps the link frame with that time (its
+    /// start on air), so the access delay adds to the frame's latency.
     pub async fn send(&mut self, meta: &TxMeta, wsm: &[u8]) -> io::Result<()> {
-        self.sender.send(meta, wsm).await
+        let Some(air) = self.air.clone() else {
+            return self.sender.send(meta, wsm).await;
+        };
+        let now = self.clock.now().max(meta.tx_time);
+        let mut start = air.lock().access(now.micros());
+        // Frames heard while waiting can keep the medium busy.
+        for _ in 0..8 {
+            let at = Instant::from_micros(start);
+            if at > self.clock.now() {
+                hold_until(self.clock.mono_at(at), self.spin).await;
+            }
+            let again = air.lock().defer(start);
+            if again == start {
+                break;
+            }
+            start = again;
+        }
+        {
+            let mut a = air.lock();
+            let end = start + a.airtime_us(wsm.len());
+            a.transmitted(now.micros(), start, end);
+        }
+        let meta = TxMeta {
+            tx_time: Instant::from_micros(start),
+            ..*meta
+        };
+        self.sender.send(&meta, wsm).await
     }
 
     /// The next delivered frame (`None` once the receive loop has stopped
@@ -660,29 +738,7 @@ impl UdpTransport {
             self.held = Some(self.deliveries.recv().await?);
         }
         let at = self.held.as_ref().map(|d| d.info.at)?;
-        let due = self.clock.mono_at(at);
-        // Far (a time scale below 1): tokio's timer, late by up to a
-        // millisecond. Near: the thread sleeps (timer slack 1 ns) to `spin`
-        // before the time and spins the rest. The sleep blocks this task's
-        // worker, at most `handover_lead`.
-        let far = std::time::Duration::from_millis(2);
-        while let Some(left) = due.checked_duration_since(std::time::Instant::now()) {
-            if left > far {
-                tokio::time::sleep(left - far).await;
-            } else {
-                #[cfg(target_os = "linux")]
-                delivery::sleep_until(due, self.spin);
-                #[cfg(not(target_os = "linux"))]
-                {
-                    if left > self.spin {
-                        std::thread::sleep(left - self.spin);
-                    }
-                    while std::time::Instant::now() < due {
-                        std::hint::spin_loop();
-                    }
-                }
-            }
-        }
+        hold_until(self.clock.mono_at(at), self.spin).await;
         self.held.take()
     }
 
@@ -701,7 +757,22 @@ impl UdpTransport {
 
     /// The counters now.
     pub fn counters(&self) -> Counters {
-        self.counters.snapshot()
+        let mut c = self.counters.snapshot();
+        c.access = self.access_counters();
+        c
+    }
+
+    fn access_counters(&self) -> Option<AccessCounters> {
+        self.air.as_ref().map(|air| {
+            let a = air.lock();
+            let (frames, sum, max) = a.access_totals();
+            AccessCounters {
+                frames,
+                delay_us_sum: sum,
+                delay_us_max: max,
+                heard_evicted: a.evicted(),
+            }
+        })
     }
 
     /// A handle to the counters, readable from elsewhere.
@@ -716,6 +787,7 @@ impl UdpTransport {
     /// delivered, so `delivered` is what the node handled.
     pub async fn close(mut self) -> Counters {
         let counters = self.counters.clone();
+        let access = self.access_counters();
         let last = match self.receiver {
             ReceiverTask::Tokio { shutdown, task } => {
                 let _ = shutdown.send(());
@@ -743,11 +815,15 @@ impl UdpTransport {
                 let untaken = untaken.min(c.rx.delivered);
                 c.rx.delivered -= untaken;
                 c.rx.dropped.add_n(crate::LinkDrop::Shutdown, untaken);
+                c.access = access;
                 c
             }
             Err(e) => {
                 tracing::error!(error = %e, "link receiver failed");
-                counters.snapshot()
+                Counters {
+                    access,
+                    ..counters.snapshot()
+                }
             }
         }
     }

@@ -334,3 +334,120 @@ fn frames_are_held_to_their_delivery_time_never_early() {
         },
     );
 }
+
+/// `model = "channel"` over UDP: frames that overlap on air collide at a
+/// receiver, frames apart do not, and a sender that hears the medium busy
+/// defers its frame until after it, stamping its start on air.
+#[test]
+fn channel_model_collides_overlapping_frames_and_defers_a_sender_that_hears_one() {
+    in_netns(
+        "channel_model_collides_overlapping_frames_and_defers_a_sender_that_hears_one",
+        || async {
+            // 3 Mb/s: a 1000-octet WSM is 2,816 µs on air; every node at one
+            // place (-27.9 dBm from each other), fading off.
+            let cfg = LinkConfig {
+                model: LinkModel::Channel,
+                latency_ms: 3.0,
+                jitter_ms: 0.0,
+                fading: false,
+                data_rate_mbps: 3.0,
+                ..LinkConfig::default()
+            };
+            let air = v2x_link::channel::airtime_us(1000, 3.0).unwrap();
+            assert_eq!(air, 2_816);
+            let (mut a, _pa) = node(1, &cfg);
+            let (mut r, _pr) = node(3, &cfg);
+            let plain = StdUdpSocket::bind("127.0.0.1:0").unwrap();
+            let group = TransportConfig::default();
+            let to = (group.group, group.port);
+            let wsm = vec![0x5a; 1000];
+            let long = vec![0xa5; 8000];
+            let long_air = v2x_link::channel::airtime_us(8000, 3.0).unwrap();
+            let frame_of = |sender: u32, seq: u32, tx_time: v2x_link::Instant, wsm: &[u8]| {
+                let mut f = Vec::new();
+                LinkFrameRepr {
+                    meta: TxMeta {
+                        tx_time,
+                        ..meta(sender, seq)
+                    },
+                }
+                .emit(wsm, &mut f);
+                f
+            };
+            let frame = |sender: u32, seq: u32, tx_time: v2x_link::Instant| {
+                let mut f = Vec::new();
+                LinkFrameRepr {
+                    meta: TxMeta {
+                        tx_time,
+                        ..meta(sender, seq)
+                    },
+                }
+                .emit(&wsm, &mut f);
+                f
+            };
+            // Two frames 100 µs apart (hidden from each other: sent from a
+            // plain socket, no channel access): both lost at R, and at A.
+            let t0 = unix_now();
+            plain.send_to(&frame(10, 0, t0), to).unwrap();
+            plain
+                .send_to(&frame(11, 0, t0 + Duration::from_micros(100)), to)
+                .unwrap();
+            // Two 10 ms apart: both received.
+            let t1 = t0 + Duration::from_millis(10);
+            plain.send_to(&frame(10, 1, t1), to).unwrap();
+            plain
+                .send_to(&frame(11, 1, t1 + Duration::from_millis(10)), to)
+                .unwrap();
+            let d = recv(&mut r).await;
+            assert_eq!((d.info.sender, d.info.seq), (NodeId(10), 1));
+            // Received at the end of its airtime plus the latency.
+            assert_eq!(
+                d.info.at,
+                t1 + Duration::from_micros(air) + Duration::from_millis(3)
+            );
+            let d = recv(&mut r).await;
+            assert_eq!((d.info.sender, d.info.seq), (NodeId(11), 1));
+            // A frame on air when A hands one over: A waits for its end,
+            // AIFS (58 µs at AC_VO) and 0-3 slots of 13 µs. 12's is 8000
+            // octets (21 ms on air) stamped 5 ms ahead, so that A hands its
+            // frame over during it however slowly this thread is scheduled.
+            let t2 = unix_now() + Duration::from_millis(5);
+            plain.send_to(&frame_of(12, 0, t2, &long), to).unwrap();
+            std::thread::sleep(Duration::from_millis(6));
+            let give_up = std::time::Instant::now() + Duration::from_millis(12);
+            while a.counters().rx.received < 5 && std::time::Instant::now() < give_up {
+                std::thread::sleep(Duration::from_micros(200));
+            }
+            assert_eq!(a.counters().rx.received, 5, "A heard frame 12");
+            let handed = unix_now();
+            assert!(
+                handed < t2 + Duration::from_micros(long_air),
+                "A's frame handed over after 12's airtime (21 ms) had ended"
+            );
+            a.send(&meta(1, 7), &wsm).await.unwrap();
+            let d12 = recv(&mut r).await;
+            assert_eq!(d12.info.sender, NodeId(12));
+            let da = recv(&mut r).await;
+            assert_eq!((da.info.sender, da.info.seq), (NodeId(1), 7));
+            let end12 = t2 + Duration::from_micros(long_air);
+            let start = da.info.tx_time;
+            assert!(
+                start >= end12 + Duration::from_micros(58)
+                    && start <= end12 + Duration::from_micros(58 + 3 * 13),
+                "A went on air at {start:?}, 12's frame ended at {end12:?}"
+            );
+            let ca = a.close().await;
+            let cr = r.close().await;
+            println!("A: {ca}\nR: {cr}");
+            assert_eq!(cr.rx.dropped("collision"), 2);
+            assert_eq!(cr.rx.delivered, 4);
+            let access = ca.access.expect("channel access counters");
+            assert_eq!(access.frames, 1);
+            assert!(access.delay_us_max >= 58, "{access:?}");
+            // A heard the first pair collide too, and its own frame is not
+            // counted as received.
+            assert_eq!(ca.rx.dropped("collision"), 2);
+            assert_eq!(ca.rx.own, 1);
+        },
+    );
+}

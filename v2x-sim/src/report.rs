@@ -30,6 +30,9 @@ pub struct TransportReport {
     /// The receiving side.
     #[serde(flatten)]
     pub rx: RxCounters,
+    /// `link.model = "channel"`: the sending side's channel access.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub access: Option<v2x_link::transport::AccessCounters>,
 }
 
 impl From<&Counters> for TransportReport {
@@ -37,6 +40,7 @@ impl From<&Counters> for TransportReport {
         TransportReport {
             sent: c.sent,
             send_errors: c.send_errors,
+            access: c.access,
             rx: c.rx.clone(),
         }
     }

@@ -10,16 +10,33 @@
 //! `received == own + delivered + dropped_total() + pending`.
 
 use std::fmt;
+use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::Duration;
 
 use bytes::Bytes;
 
+use crate::config::LinkModel;
 use crate::frame::{FrameError, LinkFrame};
 use crate::loss::{LinkDrop, LinkDrops};
 use crate::model::{Delivery, LossReason, RadioModel};
 use crate::node::RxInfo;
 use crate::queue::{DeliveryQueue, QueueLimits};
 use crate::types::{GeoPos, Instant, NodeId};
+
+use super::air::{Air, OnAir};
+
+/// The channel a node hears ([`Air`]), shared by its receiving side (which
+/// records what it hears and decides each frame) and its sending side
+/// (channel access, its own transmissions).
+#[derive(Debug, Clone)]
+pub struct SharedAir(Arc<Mutex<Air>>);
+
+impl SharedAir {
+    /// Locks it (the state stays meaningful if a holder panicked).
+    pub fn lock(&self) -> MutexGuard<'_, Air> {
+        self.0.lock().unwrap_or_else(|e| e.into_inner())
+    }
+}
 
 pub use crate::queue::DEFAULT_MAX_PENDING_BYTES;
 
@@ -167,8 +184,10 @@ impl fmt::Display for RxCounters {
 pub struct Receiver {
     model: RadioModel,
     max_tx_ahead: Duration,
-    pending: DeliveryQueue<Delivered>,
+    pending: DeliveryQueue<(Delivered, Option<OnAir>)>,
     counters: RxCounters,
+    /// `model = "channel"`: what is on air here.
+    air: Option<SharedAir>,
 }
 
 impl Receiver {
@@ -181,8 +200,20 @@ impl Receiver {
 
     /// As [`Receiver::new`], holding at most `max_pending_bytes` octets of
     /// datagrams (at least one frame is always held).
+    ///
+    /// With `model = "channel"` it keeps what it hears on air ([`Air`],
+    /// [`Receiver::air`]): each frame is held to the end of its airtime plus
+    /// the model's latency, then decided against what overlapped it.
     pub fn with_limits(model: RadioModel, max_pending: usize, max_pending_bytes: usize) -> Self {
+        let air = (model.config().model == LinkModel::Channel).then(|| {
+            SharedAir(Arc::new(Mutex::new(Air::new(
+                model.config(),
+                model.seed(),
+                model.receiver(),
+            ))))
+        });
         Receiver {
+            air,
             model,
             max_tx_ahead: MAX_TX_AHEAD,
             pending: DeliveryQueue::new(QueueLimits {
@@ -209,6 +240,12 @@ impl Receiver {
     /// This node.
     pub fn node(&self) -> NodeId {
         self.model.receiver()
+    }
+
+    /// `model = "channel"`: the channel this node hears, for its sending
+    /// side.
+    pub fn air(&self) -> Option<SharedAir> {
+        self.air.clone()
     }
 
     /// The radio model (its pair-state bounds, for tests and fuzzing).
@@ -254,21 +291,43 @@ impl Receiver {
         if meta.tx_time > now + self.max_tx_ahead {
             return Err(DropReason::TxTimeFuture);
         }
-        let decision = self.model.deliver(now, &meta, rx_pos);
+        let (decision, on_air) = match &self.air {
+            None => (self.model.deliver(now, &meta, rx_pos), None),
+            Some(air) => {
+                // Heard whether or not it can be decoded here: it interferes.
+                let (decision, dbm) = self.model.deliver_with_power(now, &meta, rx_pos);
+                let on_air = air.lock().heard(
+                    meta.sender,
+                    meta.tx_time.micros(),
+                    datagram.len() - header_len,
+                    dbm,
+                    matches!(decision, Delivery::Deliver { .. }),
+                );
+                (decision, Some(on_air))
+            }
+        };
         self.counters.pair_evictions = self.model.evicted_pairs();
         let (at, rx_power_dbm) = match decision {
             Delivery::Drop(reason) => return Err(DropReason::Model(reason)),
             Delivery::Deliver { at, rx_power_dbm } => (at, rx_power_dbm),
         };
+        // On the channel, received at the end of its airtime.
+        let at = match &on_air {
+            Some(f) => at + Duration::from_micros(f.end - f.start),
+            None => at,
+        };
         let size = datagram.len();
         let pushed = self.pending.push(
             at,
             size,
-            Delivered {
-                info: RxInfo::new(&meta, at, rx_power_dbm),
-                wsm: datagram.slice(header_len..),
-                received_at: now,
-            },
+            (
+                Delivered {
+                    info: RxInfo::new(&meta, at, rx_power_dbm),
+                    wsm: datagram.slice(header_len..),
+                    received_at: now,
+                },
+                on_air,
+            ),
         );
         self.counters
             .dropped
@@ -286,7 +345,17 @@ impl Receiver {
     /// The next frame due at `now`, earliest first; call until `None`.
     #[must_use]
     pub fn poll_delivery(&mut self, now: Instant) -> Option<Delivered> {
-        let (_, frame) = self.pending.pop_due(now)?;
+        let frame = loop {
+            let (_, (frame, on_air)) = self.pending.pop_due(now)?;
+            let verdict = match (&self.air, on_air) {
+                (Some(air), Some(f)) => air.lock().decide(&f),
+                _ => Ok(()),
+            };
+            match verdict {
+                Ok(()) => break frame,
+                Err(reason) => self.counters.dropped.add(LinkDrop::Model(reason)),
+            }
+        };
         self.counters.delivered += 1;
         if frame.received_at > frame.info.at {
             self.counters.late += 1;

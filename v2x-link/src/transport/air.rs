@@ -1,0 +1,406 @@
+//! `model = "channel"` over UDP (issue 17): the shared 802.11p channel as
+//! one process hears it. Sans-IO.
+//!
+//! Every process on the group receives every datagram, so each one knows
+//! what was on air near it: each frame's airtime (from its transmit time and
+//! length, [`airtime_us`]) and its power here (the `nakagami` link budget,
+//! faded, from the radio model). [`Air`] keeps that list, bounded, and
+//! answers the two questions the in-memory medium answers with its global
+//! view ([`crate::medium`]):
+//!
+//! - **Reception** ([`Air::decide`]), at a frame's delivery time (its end
+//!   plus the link latency, so every frame that overlapped it has arrived
+//!   when the latency is at least the loopback's fraction of a millisecond):
+//!   lost as `half_duplex` when this node transmitted meanwhile, as
+//!   `collision` when its SINR against the noise floor and every overlapping
+//!   frame drops below the capture threshold ([`capture_db`]) anywhere on
+//!   its airtime, or, with `frame_capture = false`, when it started while
+//!   the node was locked onto an earlier frame whose preamble it detected.
+//! - **Channel access** ([`Air::access`]), when the node hands a frame to
+//!   its transport: EDCA with the OCB parameters. Idle for at least AIFS,
+//!   it goes at once; otherwise it waits for the medium to be idle, then
+//!   AIFS and a backoff of `0..=CWmin` slots drawn from a seeded stream. The
+//!   medium is busy while a frame heard is at least `cca_threshold_dbm`
+//!   here, or all frames on air together reach `cca_energy_dbm`.
+//!
+//! What differs from the medium: a node senses only frames that reached it
+//! before it decides (a contender that starts within the loopback's
+//! transit, tens of µs, is not sensed and may collide), a backoff is drawn
+//! per frame and does not freeze and resume across busy periods, and the
+//! node's busy ratio is not measured.
+
+use std::collections::VecDeque;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::channel::{airtime_us, capture_db, min_sinr, mw, Edca, PREAMBLE_DETECT_SNR_DB, SLOT_US};
+use crate::config::LinkConfig;
+use crate::model::LossReason;
+use crate::types::NodeId;
+
+/// Frames remembered at most; the oldest go first (a flood of forged frames
+/// costs no more memory, and is jamming while it lasts).
+pub const MAX_HEARD: usize = 16_384;
+
+/// Frames whose end lies longer ago than this (µs) are forgotten: longer
+/// than any latency a delivery can be held for in practice.
+pub const HEARD_FOR_US: u64 = 2_000_000;
+
+#[derive(Debug, Clone, Copy)]
+struct Heard {
+    id: u64,
+    sender: NodeId,
+    start: u64,
+    end: u64,
+    mw: f64,
+    /// `frame_capture = false`: this node could not lock onto it (it was
+    /// locked onto another, transmitting, or missed the preamble).
+    blocked: bool,
+}
+
+/// A frame's place on the air, for [`Air::decide`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OnAir {
+    id: u64,
+    /// Start (µs, the frame's transmit time) and end of its airtime.
+    pub start: u64,
+    /// End of its airtime (µs).
+    pub end: u64,
+    mw: f64,
+}
+
+/// The channel as one node hears it (module docs).
+#[derive(Debug, Clone)]
+pub struct Air {
+    rate_mbps: f64,
+    capture: f64,
+    noise_mw: f64,
+    cca_mw: f64,
+    energy_mw: f64,
+    lock_on: bool,
+    detect_mw: f64,
+    detect_snr: f64,
+    edca: Edca,
+    heard: VecDeque<Heard>,
+    /// This node's own transmissions (start, end).
+    own: VecDeque<(u64, u64)>,
+    /// Lock-on: receiving the frame it locked onto until then (µs).
+    locked_until: u64,
+    next_id: u64,
+    rng: ChaCha8Rng,
+    evicted: u64,
+    /// Access delays (µs) of the frames sent: count, sum, max.
+    accesses: (u64, u64, u64),
+}
+
+impl Air {
+    /// The channel of `config` as node `node` hears it; its backoff stream
+    /// is keyed by `seed` and the node.
+    pub fn new(config: &LinkConfig, seed: u64, node: NodeId) -> Self {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x7564_702d_6564_6361);
+        rng.set_stream(u64::from(node.0));
+        Air {
+            rate_mbps: config.data_rate_mbps,
+            capture: 10f64.powf(capture_db(config) / 10.0),
+            noise_mw: mw(config.noise_floor_dbm),
+            cca_mw: mw(config.cca_threshold_dbm),
+            energy_mw: mw(config.cca_energy_dbm),
+            lock_on: !config.frame_capture,
+            detect_mw: mw(config.sensitivity_dbm),
+            detect_snr: 10f64.powf(PREAMBLE_DETECT_SNR_DB / 10.0),
+            edca: Edca::ocb(config.access_category),
+            heard: VecDeque::new(),
+            own: VecDeque::new(),
+            locked_until: 0,
+            next_id: 0,
+            rng,
+            evicted: 0,
+            accesses: (0, 0, 0),
+        }
+    }
+
+    /// Airtime (µs) of a frame carrying `wsm_len` octets of WSM.
+    pub fn airtime_us(&self, wsm_len: usize) -> u64 {
+        airtime_us(wsm_len, self.rate_mbps).expect("validated data rate")
+    }
+
+    /// A frame of `sender` that started at `start_us` with `wsm_len` octets
+    /// reached this node at `dbm` (faded); `detectable` when the radio model
+    /// would deliver it alone. Returns its place on the air.
+    pub fn heard(
+        &mut self,
+        sender: NodeId,
+        start_us: u64,
+        wsm_len: usize,
+        dbm: f64,
+        detectable: bool,
+    ) -> OnAir {
+        let end = start_us + self.airtime_us(wsm_len);
+        self.forget(start_us);
+        let p = if dbm.is_finite() { mw(dbm) } else { 0.0 };
+        let blocked = self.lock_on && {
+            // What was on air at its start, against its preamble.
+            let on_air: f64 = self
+                .heard
+                .iter()
+                .filter(|h| h.start <= start_us && h.end > start_us)
+                .map(|h| h.mw)
+                .sum();
+            let transmitting = self.own.iter().any(|&(s, e)| s <= start_us && e > start_us);
+            let detected = detectable
+                && p >= self.detect_mw
+                && p >= self.detect_snr * (self.noise_mw + on_air);
+            if self.locked_until <= start_us && !transmitting && detected {
+                self.locked_until = end;
+                false
+            } else {
+                true
+            }
+        };
+        let id = self.next_id;
+        self.next_id += 1;
+        if self.heard.len() >= MAX_HEARD {
+            self.heard.pop_front();
+            self.evicted += 1;
+        }
+        self.heard.push_back(Heard {
+            id,
+            sender,
+            start: start_us,
+            end,
+            mw: p,
+            blocked,
+        });
+        OnAir {
+            id,
+            start: start_us,
+            end,
+            mw: p,
+        }
+    }
+
+    /// This node transmitted from `start_us` to `end_us` a frame handed
+    /// over at `handed_over_us` (the difference is its access delay).
+    pub fn transmitted(&mut self, handed_over_us: u64, start_us: u64, end_us: u64) {
+        if self.own.len() >= MAX_HEARD {
+            self.own.pop_front();
+        }
+        self.own.push_back((start_us, end_us));
+        let delay = start_us.saturating_sub(handed_over_us);
+        let (n, sum, max) = self.accesses;
+        self.accesses = (n + 1, sum + delay, max.max(delay));
+    }
+
+    /// Whether the frame at `frame` is received here (module docs).
+    pub fn decide(&self, frame: &OnAir) -> Result<(), LossReason> {
+        let (t0, t1) = (frame.start, frame.end);
+        if self.own.iter().any(|&(s, e)| s < t1 && e > t0) {
+            return Err(LossReason::HalfDuplex);
+        }
+        if self.heard.iter().any(|h| h.id == frame.id && h.blocked) {
+            return Err(LossReason::Collision);
+        }
+        let interferers: Vec<(u64, u64, f64)> = self
+            .heard
+            .iter()
+            .filter(|h| h.id != frame.id && h.start < t1 && h.end > t0)
+            .map(|h| (h.start, h.end, h.mw))
+            .collect();
+        if min_sinr(frame.mw, self.noise_mw, t0, t1, &interferers) < self.capture {
+            return Err(LossReason::Collision);
+        }
+        Ok(())
+    }
+
+    /// When (µs) a frame handed over at `now_us` goes on air (module docs).
+    pub fn access(&mut self, now_us: u64) -> u64 {
+        let aifs = self.edca.aifs_us();
+        // Busy until the last sensed frame's end: idle at once, or only
+        // after AIFS and a backoff.
+        match self.busy_until(now_us) {
+            Some(busy) if busy + aifs > now_us => {
+                let slots = u64::from(self.rng.gen_range(0..=self.edca.cw_min));
+                let mut at = busy + aifs + slots * SLOT_US;
+                // Frames heard that start before then keep the medium busy.
+                for _ in 0..64 {
+                    match self.busy_until(at) {
+                        Some(b) if b + aifs > at => at = b + aifs + slots * SLOT_US,
+                        _ => break,
+                    }
+                }
+                at
+            }
+            _ => now_us,
+        }
+    }
+
+    /// Called when the time `start_us` that [`Air::access`] gave has come:
+    /// a frame heard meanwhile that keeps the medium busy then pushes the
+    /// start past its end, AIFS and a fresh backoff; otherwise `start_us`.
+    pub fn defer(&mut self, start_us: u64) -> u64 {
+        let aifs = self.edca.aifs_us();
+        match self.busy_until(start_us) {
+            Some(b) if b + aifs > start_us => {
+                let slots = u64::from(self.rng.gen_range(0..=self.edca.cw_min));
+                b + aifs + slots * SLOT_US
+            }
+            _ => start_us,
+        }
+    }
+
+    /// The end of the medium's busy period covering `t` (or ending within
+    /// AIFS before it), if any.
+    fn busy_until(&self, t: u64) -> Option<u64> {
+        let aifs = self.edca.aifs_us();
+        let mut busy: Option<u64> = None;
+        let mut energy = 0.0;
+        let mut energy_end = 0;
+        for h in &self.heard {
+            if h.start > t || h.end + aifs <= t {
+                continue;
+            }
+            if h.mw >= self.cca_mw {
+                busy = Some(busy.map_or(h.end, |b| b.max(h.end)));
+            }
+            if h.start <= t && h.end > t {
+                energy += h.mw;
+                energy_end = energy_end.max(h.end);
+            }
+        }
+        if energy >= self.energy_mw {
+            busy = Some(busy.map_or(energy_end, |b| b.max(energy_end)));
+        }
+        busy
+    }
+
+    fn forget(&mut self, now_us: u64) {
+        let horizon = now_us.saturating_sub(HEARD_FOR_US);
+        while self.heard.front().is_some_and(|h| h.end < horizon) {
+            self.heard.pop_front();
+        }
+        while self.own.front().is_some_and(|&(_, e)| e < horizon) {
+            self.own.pop_front();
+        }
+    }
+
+    /// Frames forgotten early because [`MAX_HEARD`] were held.
+    pub fn evicted(&self) -> u64 {
+        self.evicted
+    }
+
+    /// Frames held now.
+    pub fn held(&self) -> usize {
+        self.heard.len()
+    }
+
+    /// Access delays of the frames sent: count, sum and max (µs).
+    pub fn access_totals(&self) -> (u64, u64, u64) {
+        self.accesses
+    }
+
+    /// The sender of frame `frame`, if still held.
+    pub fn sender_of(&self, frame: &OnAir) -> Option<NodeId> {
+        self.heard
+            .iter()
+            .find(|h| h.id == frame.id)
+            .map(|h| h.sender)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::LinkModel;
+
+    fn cfg() -> LinkConfig {
+        LinkConfig {
+            model: LinkModel::Channel,
+            fading: false,
+            ..LinkConfig::default()
+        }
+    }
+
+    #[test]
+    fn overlapping_equal_frames_collide_and_apart_they_do_not() {
+        let mut air = Air::new(&cfg(), 1, NodeId(9));
+        let a = air.heard(NodeId(1), 1_000, 100, -70.0, true);
+        let b = air.heard(NodeId(2), 1_100, 100, -70.0, true);
+        assert_eq!(air.decide(&a), Err(LossReason::Collision));
+        assert_eq!(air.decide(&b), Err(LossReason::Collision));
+        let c = air.heard(NodeId(3), 10_000, 100, -70.0, true);
+        assert_eq!(air.decide(&c), Ok(()));
+        // 10 dB stronger than what overlaps it: captured.
+        let d = air.heard(NodeId(1), 20_000, 100, -60.0, true);
+        let e = air.heard(NodeId(2), 20_050, 100, -70.0, true);
+        assert_eq!(air.decide(&d), Ok(()));
+        assert_eq!(air.decide(&e), Err(LossReason::Collision));
+        // Own transmission overlapping: half duplex.
+        air.transmitted(30_000, 30_000, 30_232);
+        let f = air.heard(NodeId(1), 30_100, 100, -60.0, true);
+        assert_eq!(air.decide(&f), Err(LossReason::HalfDuplex));
+    }
+
+    #[test]
+    fn lock_on_loses_the_stronger_later_frame() {
+        let c = LinkConfig {
+            frame_capture: false,
+            ..cfg()
+        };
+        let mut air = Air::new(&c, 1, NodeId(9));
+        let weak = air.heard(NodeId(1), 1_000, 100, -85.0, true);
+        let strong = air.heard(NodeId(2), 1_050, 100, -60.0, true);
+        assert_eq!(air.decide(&strong), Err(LossReason::Collision));
+        assert_eq!(air.decide(&weak), Err(LossReason::Collision));
+        // Undetectable first frame: no lock.
+        let _faint = air.heard(NodeId(1), 10_000, 100, -96.0, false);
+        let strong = air.heard(NodeId(2), 10_050, 100, -60.0, true);
+        assert_eq!(air.decide(&strong), Ok(()));
+    }
+
+    #[test]
+    fn access_waits_for_the_medium_then_aifs_and_backoff() {
+        let mut air = Air::new(&cfg(), 1, NodeId(9));
+        // Idle: at once.
+        assert_eq!(air.access(500), 500);
+        // A sensed frame (-70 dBm >= -85) on air from 1000 to 1232.
+        let f = air.heard(NodeId(1), 1_000, 100, -70.0, true);
+        assert_eq!(f.end, 1_232);
+        let aifs = Edca::ocb(crate::config::AccessCategory::Vo).aifs_us();
+        for _ in 0..50 {
+            let at = air.access(1_100);
+            let slots = (at - f.end - aifs) / SLOT_US;
+            assert!(at >= f.end + aifs && (at - f.end - aifs) % SLOT_US == 0 && slots <= 3);
+        }
+        // Within AIFS after its end: still waits; long after: at once.
+        assert!(air.access(1_240) >= f.end + aifs);
+        assert_eq!(air.access(5_000), 5_000);
+        // Too weak to sense (-90 dBm < -85 dBm, far below the energy
+        // threshold): no deferral.
+        air.heard(NodeId(2), 6_000, 100, -90.0, true);
+        assert_eq!(air.access(6_100), 6_100);
+        // A frame heard after access gave its start, on air then: deferred.
+        let start = air.access(8_000);
+        assert_eq!(start, 8_000);
+        let g = air.heard(NodeId(3), 7_990, 100, -70.0, true);
+        let later = air.defer(start);
+        assert!(later >= g.end + aifs, "{later}");
+        assert_eq!(air.defer(later), later);
+        air.transmitted(8_000, later, later + 232);
+        air.transmitted(9_000, 9_000, 9_232);
+        assert_eq!(air.access_totals(), (2, later - 8_000, later - 8_000));
+    }
+
+    #[test]
+    fn a_flood_is_bounded() {
+        let mut air = Air::new(&cfg(), 1, NodeId(9));
+        for k in 0..(MAX_HEARD as u64 + 1_000) {
+            air.heard(NodeId(k as u32), 1_000 + k, 10, -80.0, true);
+        }
+        assert_eq!(air.held(), MAX_HEARD);
+        assert_eq!(air.evicted(), 1_000);
+        // And forgotten once old.
+        air.heard(NodeId(1), 10_000_000, 10, -80.0, true);
+        assert_eq!(air.held(), 1);
+    }
+}
