@@ -107,23 +107,27 @@ fn background_cars_that_receive_nothing_change_nothing_for_the_ego() {
     }
 }
 
+/// scale.toml for 4 s on the channel model with `sets`, congestion control
+/// off and then J2945/1: both metrics.json.
+fn congestion_off_and_on(sets: &[&str]) -> (serde_json::Value, serde_json::Value) {
+    let go = |extra: &str| -> serde_json::Value {
+        let mut all = vec!["run.duration_s=4", "link.model=channel", extra];
+        all.extend_from_slice(sets);
+        serde_json::from_str(&run("scale.toml", &all)).unwrap()
+    };
+    (
+        go("congestion.algorithm=off"),
+        go("congestion.algorithm=j2945_1"),
+    )
+}
+
 #[test]
 fn j2945_1_congestion_control_slows_dense_cars_and_keeps_the_warning_through() {
     // 60 cars 1.5 m apart: each hears the other 59 within 100 m, so the
     // smoothed density climbs towards 59 (0.05 of the way per 100 ms: 52
     // after 4 s) and the inter-transmit time from 100 ms (at 25) to 4 ms
     // per car.
-    let base = [
-        "traffic.vehicles=60",
-        "run.duration_s=4",
-        "link.model=channel",
-    ];
-    let go = |extra: &[&str]| -> serde_json::Value {
-        let sets: Vec<&str> = base.iter().chain(extra).copied().collect();
-        serde_json::from_str(&run("scale.toml", &sets)).unwrap()
-    };
-    let off = go(&[]);
-    let on = go(&["congestion.algorithm=j2945_1"]);
+    let (off, on) = congestion_off_and_on(&["traffic.vehicles=60"]);
     let (off_bg, on_bg) = (&off["background"], &on["background"]);
     assert!(off_bg.get("congestion").is_none(), "{off_bg}");
     let cc = &on_bg["congestion"];
@@ -157,18 +161,7 @@ fn j2945_1_congestion_control_slows_dense_cars_and_keeps_the_warning_through() {
 fn j2945_1_slows_the_ego_among_dense_cars_too() {
     // The ego at 0 m among 60 cars from 60 m back to -28.5 m: it hears all
     // of them within 100 m, so its own BSMs slow down as the cars' do.
-    let base = [
-        "traffic.vehicles=60",
-        "traffic.start_m=60",
-        "run.duration_s=4",
-        "link.model=channel",
-    ];
-    let go = |extra: &[&str]| -> serde_json::Value {
-        let sets: Vec<&str> = base.iter().chain(extra).copied().collect();
-        serde_json::from_str(&run("scale.toml", &sets)).unwrap()
-    };
-    let off = go(&[]);
-    let on = go(&["congestion.algorithm=j2945_1"]);
+    let (off, on) = congestion_off_and_on(&["traffic.vehicles=60", "traffic.start_m=60"]);
     assert!(off["messages"].get("congestion").is_none());
     let cc = &on["messages"]["congestion"];
     let bsms = cc["bsms"].as_u64().unwrap();
