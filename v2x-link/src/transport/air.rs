@@ -29,7 +29,8 @@
 //! per frame and does not freeze and resume across busy periods, and the
 //! node's busy ratio is not measured.
 
-use std::collections::VecDeque;
+use std::collections::{BTreeMap, VecDeque};
+use std::ops::Bound;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -49,9 +50,7 @@ pub const HEARD_FOR_US: u64 = 2_000_000;
 
 #[derive(Debug, Clone, Copy)]
 struct Heard {
-    id: u64,
     sender: NodeId,
-    start: u64,
     end: u64,
     mw: f64,
     /// `frame_capture = false`: this node could not lock onto it (it was
@@ -82,7 +81,12 @@ pub struct Air {
     detect_mw: f64,
     detect_snr: f64,
     edca: Edca,
-    heard: VecDeque<Heard>,
+    /// By (start µs, id): every query is a range of starts, so a flood
+    /// costs each decision only the frames that overlap it.
+    heard: BTreeMap<(u64, u64), Heard>,
+    /// The longest airtime held (µs): a frame ending after `t` started
+    /// after `t` minus this.
+    max_air_us: u64,
     /// This node's own transmissions (start, end).
     own: VecDeque<(u64, u64)>,
     /// Lock-on: receiving the frame it locked onto until then (µs).
@@ -110,7 +114,8 @@ impl Air {
             detect_mw: mw(config.sensitivity_dbm),
             detect_snr: 10f64.powf(PREAMBLE_DETECT_SNR_DB / 10.0),
             edca: Edca::ocb(config.access_category),
-            heard: VecDeque::new(),
+            heard: BTreeMap::new(),
+            max_air_us: 0,
             own: VecDeque::new(),
             locked_until: 0,
             next_id: 0,
@@ -141,12 +146,7 @@ impl Air {
         let p = if dbm.is_finite() { mw(dbm) } else { 0.0 };
         let blocked = self.lock_on && {
             // What was on air at its start, against its preamble.
-            let on_air: f64 = self
-                .heard
-                .iter()
-                .filter(|h| h.start <= start_us && h.end > start_us)
-                .map(|h| h.mw)
-                .sum();
+            let on_air: f64 = self.around(start_us, start_us + 1).map(|(_, h)| h.mw).sum();
             let transmitting = self.own.iter().any(|&(s, e)| s <= start_us && e > start_us);
             let detected = detectable
                 && p >= self.detect_mw
@@ -161,17 +161,19 @@ impl Air {
         let id = self.next_id;
         self.next_id += 1;
         if self.heard.len() >= MAX_HEARD {
-            self.heard.pop_front();
+            self.heard.pop_first();
             self.evicted += 1;
         }
-        self.heard.push_back(Heard {
-            id,
-            sender,
-            start: start_us,
-            end,
-            mw: p,
-            blocked,
-        });
+        self.max_air_us = self.max_air_us.max(end - start_us);
+        self.heard.insert(
+            (start_us, id),
+            Heard {
+                sender,
+                end,
+                mw: p,
+                blocked,
+            },
+        );
         OnAir {
             id,
             start: start_us,
@@ -198,14 +200,17 @@ impl Air {
         if self.own.iter().any(|&(s, e)| s < t1 && e > t0) {
             return Err(LossReason::HalfDuplex);
         }
-        if self.heard.iter().any(|h| h.id == frame.id && h.blocked) {
+        if self
+            .heard
+            .get(&(frame.start, frame.id))
+            .is_some_and(|h| h.blocked)
+        {
             return Err(LossReason::Collision);
         }
         let interferers: Vec<(u64, u64, f64)> = self
-            .heard
-            .iter()
-            .filter(|h| h.id != frame.id && h.start < t1 && h.end > t0)
-            .map(|h| (h.start, h.end, h.mw))
+            .around(t0, t1)
+            .filter(|((_, id), _)| *id != frame.id)
+            .map(|(&(start, _), h)| (start, h.end, h.mw))
             .collect();
         if min_sinr(frame.mw, self.noise_mw, t0, t1, &interferers) < self.capture {
             return Err(LossReason::Collision);
@@ -256,14 +261,11 @@ impl Air {
         let mut busy: Option<u64> = None;
         let mut energy = 0.0;
         let mut energy_end = 0;
-        for h in &self.heard {
-            if h.start > t || h.end + aifs <= t {
-                continue;
-            }
+        for (_, h) in self.around(t.saturating_sub(aifs), t + 1) {
             if h.mw >= self.cca_mw {
                 busy = Some(busy.map_or(h.end, |b| b.max(h.end)));
             }
-            if h.start <= t && h.end > t {
+            if h.end > t {
                 energy += h.mw;
                 energy_end = energy_end.max(h.end);
             }
@@ -274,10 +276,23 @@ impl Air {
         busy
     }
 
+    /// The frames on air at some time in `[t0, t1)`: started before `t1`,
+    /// ending after `t0`.
+    fn around(&self, t0: u64, t1: u64) -> impl Iterator<Item = (&(u64, u64), &Heard)> {
+        let from = t0.saturating_sub(self.max_air_us);
+        self.heard
+            .range((Bound::Included((from, 0)), Bound::Excluded((t1, 0))))
+            .filter(move |(_, h)| h.end > t0)
+    }
+
     fn forget(&mut self, now_us: u64) {
         let horizon = now_us.saturating_sub(HEARD_FOR_US);
-        while self.heard.front().is_some_and(|h| h.end < horizon) {
-            self.heard.pop_front();
+        while self
+            .heard
+            .first_key_value()
+            .is_some_and(|((start, _), _)| start + self.max_air_us < horizon)
+        {
+            self.heard.pop_first();
         }
         while self.own.front().is_some_and(|&(_, e)| e < horizon) {
             self.own.pop_front();
@@ -301,10 +316,7 @@ impl Air {
 
     /// The sender of frame `frame`, if still held.
     pub fn sender_of(&self, frame: &OnAir) -> Option<NodeId> {
-        self.heard
-            .iter()
-            .find(|h| h.id == frame.id)
-            .map(|h| h.sender)
+        self.heard.get(&(frame.start, frame.id)).map(|h| h.sender)
     }
 }
 
