@@ -59,6 +59,28 @@ fn send(m: &mut Medium, sender: u32, seq: u32, t: Instant) {
     );
 }
 
+/// Plays `sends` (µs, sender, seq), in time order, on `m`, taking every
+/// delivery as it comes due; returns them all (rx, sender, seq, at) once
+/// the medium is idle.
+fn play(m: &mut Medium, mut sends: Vec<(u64, u32, u32)>) -> Vec<(u32, u32, u32, Instant)> {
+    sends.sort_unstable();
+    let mut got = Vec::new();
+    for (t, id, seq) in sends {
+        let t = Instant::from_micros(t);
+        while let Some(next) = m.poll_timeout() {
+            if next > t {
+                break;
+            }
+            while let Some(d) = m.poll_delivery(next) {
+                got.push((d.rx.0, d.info.sender.0, d.info.seq, d.info.at));
+            }
+        }
+        send(m, id, seq, t);
+    }
+    got.extend(drain(m));
+    got
+}
+
 /// Every delivery until the medium is idle: (rx, sender, seq, at).
 fn drain(m: &mut Medium) -> Vec<(u32, u32, u32, Instant)> {
     let mut out = Vec::new();
@@ -297,25 +319,10 @@ fn pdr_with_contenders(n: u32, seed: u64) -> (f64, u64) {
             sends.push((u64::from(i) * 100_000 + p, id, i));
         }
     }
-    sends.sort_unstable();
-    let mut got = 0u64;
-    for (t, id, seq) in sends {
-        let t = Instant::from_micros(t);
-        while let Some(next) = m.poll_timeout() {
-            if next > t {
-                break;
-            }
-            while let Some(d) = m.poll_delivery(next) {
-                got += u64::from(d.rx == NodeId(2) && d.info.sender == NodeId(1));
-            }
-        }
-        send(&mut m, id, seq, t);
-    }
-    while let Some(next) = m.poll_timeout() {
-        while let Some(d) = m.poll_delivery(next) {
-            got += u64::from(d.rx == NodeId(2) && d.info.sender == NodeId(1));
-        }
-    }
+    let got = play(&mut m, sends)
+        .iter()
+        .filter(|d| (d.0, d.1) == (2, 1))
+        .count();
     (got as f64 / 30.0, m.stats().dropped.by_name("collision"))
 }
 
@@ -450,21 +457,7 @@ fn contention(
         let phase = rng.gen_range(0..100_000u64);
         sends.extend((0..20u32).map(|i| (u64::from(i) * 100_000 + phase, id, i)));
     }
-    sends.sort_unstable();
-    let mut got = Vec::new();
-    for (t, id, seq) in sends {
-        let t = Instant::from_micros(t);
-        while let Some(next) = m.poll_timeout() {
-            if next > t {
-                break;
-            }
-            while let Some(d) = m.poll_delivery(next) {
-                got.push((d.rx.0, d.info.sender.0, d.info.seq, d.info.at));
-            }
-        }
-        send(&mut m, id, seq, t);
-    }
-    got.extend(drain(&mut m));
+    let got = play(&mut m, sends);
     let rep = m.stats_with_channel().channel.unwrap();
     let mut nodes: Vec<_> = rep
         .nodes

@@ -416,6 +416,8 @@ impl Medium {
         let (cutoff, cca, energy) = (ch.params.cutoff_m, ch.params.cca_dbm, ch.params.energy_mw);
         // (time, END | START, air id, power, preamble, own)
         let mut events: Vec<(Instant, u8, u64, f64, bool, bool)> = Vec::new();
+        // The others' frames still on air: what it senses from now on.
+        let mut sensing = Vec::new();
         for (k, a) in ch.air.iter().enumerate() {
             let id = ch.air_base + k as u64;
             let own = a.sender == slot;
@@ -434,6 +436,8 @@ impl Medium {
             }
             if a.end <= now {
                 events.push((a.end, END, id, p, pre, own));
+            } else if a.start <= now && !own {
+                sensing.push((id, p, pre));
             }
         }
         events.sort_by_key(|e| (e.0, e.1, e.2));
@@ -473,12 +477,7 @@ impl Medium {
                 }
             }
         }
-        mac.sensing = events
-            .iter()
-            .filter(|e| e.1 == START && !e.5)
-            .filter(|e| !events.iter().any(|x| x.1 == END && x.2 == e.2))
-            .map(|e| (e.2, e.3, e.4))
-            .collect();
+        mac.sensing = sensing;
         mac.on_air = on_air;
         mac.sensed_mw = sensed;
         mac.preambles = preambles;
@@ -584,19 +583,20 @@ impl Medium {
             ch.air_base + ch.air.len() as u64
         };
         // The active transmit-only nodes within the cut-off sense it too.
-        let active = self.channel.as_ref().expect("channel model").active.clone();
+        let nodes = &self.nodes;
+        let ch = self.channel.as_mut().expect("channel model");
         let mut resting = Vec::new();
-        for slot in active {
+        for k in 0..ch.active.len() {
+            let slot = ch.active[k];
             if Some(slot) == sender {
                 continue;
             }
-            let node = &self.nodes[slot];
+            let node = &nodes[slot];
             let d = meta.position.distance_m(&node.position);
             if d > cutoff + DISTANCE_EPSILON_M {
                 continue;
             }
             let dbm = mean_rx_power_dbm(node.model.config(), meta.tx_power_dbm, d);
-            let ch = self.channel.as_mut().expect("channel model");
             let mac = &mut ch.macs[slot];
             let (p, pre) = (mw(dbm), dbm >= cca);
             mac.sensing.push((id, p, pre));
@@ -608,7 +608,6 @@ impl Medium {
                 resting.push(slot);
             }
         }
-        let ch = self.channel.as_mut().expect("channel model");
         for slot in resting {
             ch.rest(slot);
         }
