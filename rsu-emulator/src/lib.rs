@@ -143,9 +143,14 @@ pub struct SenderParams {
     /// 1609.2: its credential (signs every frame) and trust (verifies the
     /// BSMs it hears); unsecured unless set.
     pub security: NodeSecurity,
-    /// Queue detection from the BSMs it hears (`[[rsu]] detection =
-    /// ["bsm"]`); `None`: it reports `truth`.
+    /// Queue detection (`[[rsu]] detection = ["bsm"]`, `["loops"]` or
+    /// both); `None`: it reports `truth`.
     pub detection: Option<detect::DetectorParams>,
+    /// The detector takes the BSMs it hears (`"bsm"`).
+    pub detect_from_bsm: bool,
+    /// The detector takes induction loop readings, fed by the runner
+    /// ([`SenderNode::observe_loop`], `"loops"`).
+    pub detect_from_loops: bool,
 }
 
 impl SenderParams {
@@ -171,6 +176,8 @@ impl SenderParams {
             noise_m: 0.0,
             security: NodeSecurity::unsecured(),
             detection: None,
+            detect_from_bsm: false,
+            detect_from_loops: false,
         }
     }
 
@@ -191,10 +198,12 @@ impl SenderParams {
             validity_s: rsu.validity_s,
             noise_m: rsu.noise_m,
             messages: rsu.messages,
-            detection: rsu.detection.bsm.then(|| detect::DetectorParams {
+            detection: (!rsu.detection.is_scripted()).then(|| detect::DetectorParams {
                 speed_threshold_mps: rsu.queue_speed_threshold_mps,
                 ..detect::DetectorParams::default()
             }),
+            detect_from_bsm: rsu.detection.bsm,
+            detect_from_loops: rsu.detection.loops,
             ..Self::common(scenario, Role::Rsu, rsu.id, epoch, psid)
         })
     }
@@ -265,6 +274,8 @@ pub struct SenderNode {
     outbound: Outbound,
     inbound: Inbound,
     detector: Option<detect::QueueDetector>,
+    detect_from_bsm: bool,
+    detect_from_loops: bool,
 }
 
 /// A step of the sender's own clock (the one that stamps its messages'
@@ -337,6 +348,8 @@ impl SenderNode {
             outbound: Outbound::new(&p.security),
             inbound: Inbound::new(&p.security),
             detector: p.detection.map(detect::QueueDetector::new),
+            detect_from_bsm: p.detect_from_bsm,
+            detect_from_loops: p.detect_from_loops,
             road: p.road,
             truth: p.truth,
             tx_power_dbm: p.tx_power_dbm,
@@ -357,9 +370,27 @@ impl SenderNode {
         }
     }
 
-    /// Its queue detector, with `[[rsu]] detection = ["bsm"]`.
+    /// Its queue detector, with `[[rsu]] detection = ["bsm"]` / `["loops"]`.
     pub fn detector(&self) -> Option<&detect::QueueDetector> {
         self.detector.as_ref()
+    }
+
+    /// Whether it detects from induction loops (the runner then feeds
+    /// [`SenderNode::observe_loop`]).
+    pub fn detects_from_loops(&self) -> bool {
+        self.detect_from_loops && self.detector.is_some()
+    }
+
+    /// One induction loop's reading: the vehicles over it in the last step
+    /// at their mean speed, as a point of the road at the loop's position
+    /// (`o.id` names the loop, from a range no vehicle uses). Ignored
+    /// unless it detects from loops.
+    pub fn observe_loop(&mut self, o: detect::Observation) {
+        if self.detect_from_loops {
+            if let Some(d) = &mut self.detector {
+                d.observe(o);
+            }
+        }
     }
 
     /// The queue it reports at `t` (scenario s): its detector's, or the
@@ -573,7 +604,7 @@ impl Node for SenderNode {
         match parsed {
             Ok(r) => match r.message {
                 Message::BasicSafetyMessage(b) => {
-                    if let Some(d) = &mut self.detector {
+                    if let Some(d) = self.detector.as_mut().filter(|_| self.detect_from_bsm) {
                         match (b.lat_deg, b.lon_deg, b.speed_mps) {
                             (Some(lat), Some(lon), Some(speed_mps)) => {
                                 let along_m = self.road.along(v2x_scenario::LatLon { lat, lon });

@@ -50,8 +50,11 @@ pub enum ScenarioError {
         /// Its value.
         value: f64,
     },
-    /// `detection = ["loops"]`, not implemented yet.
-    #[error("rsu {0}: detection = [\"loops\"] is not implemented yet (only \"bsm\")")]
+    /// `detection = ["loops"]` without SUMO's loops to read.
+    #[error(
+        "rsu {0}: detection = [\"loops\"] reads SUMO's induction loops: it needs [traffic] \
+         engine = \"sumo\" and traffic.loops_m"
+    )]
     LoopsDetection(u32),
     /// A value that must be a finite number >= 0.
     #[error("{key} must be a non-negative number, got {value}")]
@@ -254,7 +257,11 @@ impl Scenario {
             }
         }
         for r in &self.rsu {
-            if r.detection.loops {
+            let loops = self
+                .traffic
+                .as_ref()
+                .is_some_and(|t| t.engine == crate::TrafficEngine::Sumo && !t.loops_m.is_empty());
+            if r.detection.loops && !loops {
                 return Err(ScenarioError::LoopsDetection(r.id));
             }
             let v = r.queue_speed_threshold_mps;

@@ -286,3 +286,105 @@ impl TrafficMeter {
         }
     }
 }
+
+/// One induction loop's state over the last [`LoopMeter::WINDOW_S`], for queue detection
+/// from loops (`[[rsu]] detection = ["loops"]`).
+///
+/// SUMO's last-step values do not say "queued" by themselves: a vehicle on
+/// the loop that has not left it within the step reads as one vehicle at
+/// speed -1, whether it is stopped or entered at 30 m/s. Over a window of
+/// steps the occupancy does: a standing or crawling queue keeps a loop
+/// covered (a 5 m car every 7.5 m is 67 %), free flow even at capacity
+/// does not by far (30 m/s, one car every 2.4 s per lane: 7 %; 4500 veh/h
+/// over three lanes at 25 m/s: 30 %). A loop covered for at least
+/// [`LoopMeter::QUEUED_OCCUPANCY`] of the window reads 0 m/s (vehicles
+/// standing or crawling on it); otherwise the mean of the speeds SUMO
+/// reported in it (vehicles that left it), if any.
+#[derive(Debug, Clone, Default)]
+pub struct LoopMeter {
+    /// (occupied, reported mean speed) per step, the newest last.
+    steps: std::collections::VecDeque<(bool, Option<f64>)>,
+    window: usize,
+}
+
+impl LoopMeter {
+    /// The window (s): short against a queue's growth (loop stations on
+    /// real freeways aggregate over 20-30 s); 5 s missed every step on
+    /// sumo.toml, its mean speeds mixing the flow before the queue.
+    pub const WINDOW_S: f64 = 2.0;
+
+    /// Occupancy at which a loop counts as queued: tuned on sumo.toml
+    /// (README, "Queue detection"): 30 % took its dense free flow for a
+    /// queue, 50 % caught almost none.
+    pub const QUEUED_OCCUPANCY: f64 = 0.4;
+
+    /// A meter over the last `window` steps (at least 1).
+    pub fn new(window: usize) -> Self {
+        LoopMeter {
+            steps: std::collections::VecDeque::with_capacity(window.max(1)),
+            window: window.max(1),
+        }
+    }
+
+    /// One step's reading: vehicles over the loop and their mean speed
+    /// (negative: none reported).
+    pub fn step(&mut self, vehicles: i32, mean_speed_mps: f64) {
+        if self.steps.len() == self.window {
+            self.steps.pop_front();
+        }
+        let speed = (vehicles > 0 && mean_speed_mps >= 0.0 && mean_speed_mps.is_finite())
+            .then_some(mean_speed_mps);
+        self.steps.push_back((vehicles > 0, speed));
+    }
+
+    /// The speed the loop reads now (module docs), `None` when nothing
+    /// was over it in the window.
+    pub fn speed_mps(&self) -> Option<f64> {
+        let occupied = self.steps.iter().filter(|s| s.0).count();
+        if occupied == 0 {
+            return None;
+        }
+        if occupied as f64 >= Self::QUEUED_OCCUPANCY * self.window as f64 {
+            return Some(0.0);
+        }
+        let speeds: Vec<f64> = self.steps.iter().filter_map(|s| s.1).collect();
+        (!speeds.is_empty()).then(|| speeds.iter().sum::<f64>() / speeds.len() as f64)
+    }
+}
+
+#[cfg(test)]
+mod loop_tests {
+    use super::LoopMeter;
+
+    #[test]
+    fn a_covered_loop_is_queued_a_passing_car_is_not() {
+        let mut m = LoopMeter::new(10);
+        assert_eq!(m.speed_mps(), None);
+        // Free flow: one car over it for 2 of 10 steps, leaving at 28 m/s.
+        m.step(1, -1.0);
+        m.step(1, 28.0);
+        for _ in 0..8 {
+            m.step(0, -1.0);
+        }
+        assert_eq!(m.speed_mps(), Some(28.0));
+        // A car standing on it (never leaves: always -1): once the passing
+        // car's steps are out of the window, covered 3 steps of 10 reads
+        // nothing, 4 (40 %) reads queued, whatever left meanwhile.
+        for _ in 0..3 {
+            m.step(1, -1.0);
+        }
+        assert_eq!(m.speed_mps(), None);
+        m.step(1, -1.0);
+        assert_eq!(m.speed_mps(), Some(0.0));
+        m.step(1, 3.0);
+        assert_eq!(m.speed_mps(), Some(0.0));
+        // A slow car leaving a loop that is mostly free: its speed.
+        let mut m = LoopMeter::new(10);
+        m.step(1, 3.0);
+        assert_eq!(m.speed_mps(), Some(3.0));
+        // Entered, not left, nothing else in the window: no speed known.
+        let mut m = LoopMeter::new(10);
+        m.step(1, -1.0);
+        assert_eq!(m.speed_mps(), None);
+    }
+}

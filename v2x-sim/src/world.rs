@@ -85,6 +85,8 @@ struct SumoCars {
     by_id: HashMap<String, Option<usize>>,
     summary: SumoSummary,
     meter: TrafficMeter,
+    /// Per induction loop, its last [`crate::traffic::LoopMeter::WINDOW_S`].
+    loops: Vec<crate::traffic::LoopMeter>,
 }
 
 /// Puts a background car on the medium: as a receiver, or as a node that
@@ -118,7 +120,7 @@ impl SumoCars {
         let detecting = scenario
             .rsu
             .iter()
-            .find(|r| r.detection.bsm)
+            .find(|r| !r.detection.is_scripted())
             .map(|r| (r.id, r.queue_speed_threshold_mps));
         let meter = TrafficMeter::new(scenario, detecting);
         Ok(Some(SumoCars {
@@ -132,6 +134,7 @@ impl SumoCars {
             by_id: HashMap::new(),
             summary,
             meter,
+            loops: Vec::new(),
         }))
     }
 }
@@ -461,11 +464,55 @@ impl World {
             AnyNode::Sender(s) => s.detector().map(|d| d.last().map(|(t, q)| (t, q.back_m))),
             _ => None,
         });
+        let loops_wanted = self
+            .nodes
+            .iter()
+            .any(|n| matches!(n, AnyNode::Sender(x) if x.detects_from_loops()));
         let Some(s) = self.sumo.as_mut() else {
             return Ok(());
         };
         s.sumo.step()?;
         let t_s = now.saturating_since(self.epoch).as_secs_f64();
+        if loops_wanted {
+            // Each loop that had vehicles over it in the step, at their
+            // mean speed, as a point of the road (ids from u32::MAX down:
+            // no vehicle's).
+            let readings = s.sumo.loops()?;
+            // Over the last LOOP_WINDOW_S of SUMO steps.
+            let window = (crate::traffic::LoopMeter::WINDOW_S / s.dt.as_secs_f64())
+                .round()
+                .max(1.0) as usize;
+            s.loops
+                .resize_with(readings.len(), || crate::traffic::LoopMeter::new(window));
+            // One point per loop site, at its slowest lane's speed, so that
+            // one site (vehicles merging before a drop) is not a queue by
+            // itself: the detector's rule wants two points within its gap.
+            let mut sites: Vec<(f64, f64)> = Vec::new();
+            for (k, r) in readings.iter().enumerate() {
+                let meter = &mut s.loops[k];
+                meter.step(r.vehicles, r.mean_speed_mps);
+                let Some(speed) = meter.speed_mps() else {
+                    continue;
+                };
+                match sites.iter_mut().find(|x| x.0 == r.site.position_m) {
+                    Some(x) => x.1 = x.1.min(speed),
+                    None => sites.push((r.site.position_m, speed)),
+                }
+            }
+            for (k, &(along_m, speed_mps)) in sites.iter().enumerate() {
+                let o = rsu_emulator::detect::Observation {
+                    id: u32::MAX - k as u32,
+                    along_m,
+                    speed_mps,
+                    t_s,
+                };
+                for n in &mut self.nodes {
+                    if let AnyNode::Sender(x) = n {
+                        x.observe_loop(o);
+                    }
+                }
+            }
+        }
         s.meter.step(t_s, s.sumo.vehicles(), detected.flatten());
         s.next = s.next + s.dt;
         s.summary.steps += 1;

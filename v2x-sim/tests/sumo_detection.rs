@@ -27,15 +27,23 @@ fn scenario(sets: &[String]) -> Scenario {
 /// 1500 m still covers 900..2100 m, the queue upstream of the 1800 m drop);
 /// the ego starts far upstream so that the run lasts its whole duration.
 fn detecting(penetration: f64) -> (TrafficReport, rsu_emulator::SenderStats, serde_json::Value) {
-    let sets: Vec<String> = [
+    detecting_with(penetration, &["rsu.0.detection=[\"bsm\"]"])
+}
+
+/// [`detecting`] with other `--set`s for the detection.
+fn detecting_with(
+    penetration: f64,
+    detection: &[&str],
+) -> (TrafficReport, rsu_emulator::SenderStats, serde_json::Value) {
+    let mut sets: Vec<String> = [
         "security.mode=\"unsecured\"".to_string(),
-        "rsu.0.detection=[\"bsm\"]".to_string(),
         format!("traffic.penetration={penetration}"),
         "link.range_m=600".to_string(),
         "run.duration_s=120".to_string(),
         "ego.start_m=-2000".to_string(),
     ]
     .to_vec();
+    sets.extend(detection.iter().map(|s| s.to_string()));
     let sc = scenario(&sets);
     let started = std::time::Instant::now();
     let run = run_profile(&sc, Profile::SingleSigmoid, false).unwrap();
@@ -112,6 +120,38 @@ fn rsu_detects_sumo_queue_from_bsms() {
     // Deterministic per seed: the same run gives the same metrics.json.
     let (_, _, again) = detecting(0.2);
     assert_eq!(low_json, again);
+}
+
+/// Loops every 100 m from 1000 to 1700 m (one per lane), no connected
+/// vehicle: the RSU's back of queue is the most upstream of two or more
+/// neighbouring loop sites that read queued (covered 40 % of the last 2 s,
+/// or their vehicles left below 10 m/s), so it is off by about the loops'
+/// spacing; with a fifth of the vehicles connected as well it scores more
+/// steps than either source alone.
+#[test]
+#[ignore = "run in release by .ci/run with the test above"]
+fn rsu_detects_sumo_queue_from_induction_loops() {
+    require_sumo();
+    let loops = "traffic.loops_m=[1000.0, 1100.0, 1200.0, 1300.0, 1400.0, 1500.0, 1600.0, 1700.0]";
+    let (t, rsu, _) = detecting_with(0.0, &["rsu.0.detection=[\"loops\"]", loops]);
+    println!("{rsu:?}");
+    // No connected vehicle: the RSU hears only the ego (id 100).
+    assert!(rsu.bsms_heard.keys().all(|&id| id < 1000), "{rsu:?}");
+    assert!(t.boq_error_samples > 50, "{t:?}");
+    let p50 = t.boq_error_m_p50.unwrap();
+    assert!(p50 < 100.0, "{t:?}");
+    assert!(rsu.queue_warnings_sent > 50, "{rsu:?}");
+    // The same traffic as with BSMs (the loops change nothing in SUMO).
+    let (bsm, _, _) = detecting(0.2);
+    assert_eq!(t.throughput_veh_per_h, bsm.throughput_veh_per_h);
+    // Loops and a fifth of the vehicles' BSMs together score more steps
+    // than the loops alone, and miss fewer than either.
+    let (both, _, _) = detecting_with(0.2, &["rsu.0.detection=[\"bsm\", \"loops\"]", loops]);
+    assert!(
+        both.boq_error_samples > t.boq_error_samples,
+        "{both:?} vs {t:?}"
+    );
+    assert!(both.boq_missed_steps < t.boq_missed_steps.min(bsm.boq_missed_steps));
 }
 
 /// The paper's scenarios have no SUMO traffic: their metrics.json has no
