@@ -66,7 +66,7 @@ use crate::frame::{at_wire_resolution, HEADER_LEN};
 use crate::loss::LinkDrop;
 use crate::model::{channel_cutoff_m, mean_rx_power_dbm, Delivery, LossReason, DISTANCE_EPSILON_M};
 use crate::node::Transmit;
-use crate::types::{Instant, NodeId, TxMeta};
+use crate::types::{GeoPos, Instant, NodeId, TxMeta};
 
 /// The channel's parameters, from `[link]`.
 #[derive(Debug)]
@@ -350,6 +350,19 @@ fn us(v: u64) -> std::time::Duration {
     std::time::Duration::from_micros(v)
 }
 
+/// A cheap test that `b` may lie within `r` metres of `a`, given
+/// `cos_a = cos(a's latitude)`: false only when it surely does not (the
+/// flat-earth distance at `a`'s latitude, with 1 % and 1 m to spare against
+/// [`GeoPos::distance_m`]'s mean-latitude one). Saves a cosine per node for
+/// the far ones, which along a long road are most of them.
+fn maybe_within(a: &GeoPos, cos_a: f64, b: &GeoPos, r: f64) -> bool {
+    use crate::types::EARTH_RADIUS_M;
+    let north = (b.lat_deg - a.lat_deg).to_radians() * EARTH_RADIUS_M;
+    let east = (b.lon_deg - a.lon_deg).to_radians() * EARTH_RADIUS_M * cos_a;
+    let bound = r * 1.01 + 1.0;
+    north * north + east * east <= bound * bound
+}
+
 impl Medium {
     /// A frame handed to its sender's MAC at `now`.
     pub(super) fn channel_submit(&mut self, now: Instant, tx: &Transmit) {
@@ -418,12 +431,16 @@ impl Medium {
         let mut events: Vec<(Instant, u8, u64, f64, bool, bool)> = Vec::new();
         // The others' frames still on air: what it senses from now on.
         let mut sensing = Vec::new();
+        let cos_here = pos.lat_deg.to_radians().cos();
         for (k, a) in ch.air.iter().enumerate() {
             let id = ch.air_base + k as u64;
             let own = a.sender == slot;
             let (p, pre) = if own {
                 (0.0, false)
             } else {
+                if !maybe_within(&pos, cos_here, &a.meta.position, cutoff + DISTANCE_EPSILON_M) {
+                    continue;
+                }
                 let d = a.meta.position.distance_m(&pos);
                 if d > cutoff + DISTANCE_EPSILON_M {
                     continue;
@@ -586,12 +603,16 @@ impl Medium {
         let nodes = &self.nodes;
         let ch = self.channel.as_mut().expect("channel model");
         let mut resting = Vec::new();
+        let cos_tx = meta.position.lat_deg.to_radians().cos();
         for k in 0..ch.active.len() {
             let slot = ch.active[k];
             if Some(slot) == sender {
                 continue;
             }
             let node = &nodes[slot];
+            if !maybe_within(&meta.position, cos_tx, &node.position, cutoff + DISTANCE_EPSILON_M) {
+                continue;
+            }
             let d = meta.position.distance_m(&node.position);
             if d > cutoff + DISTANCE_EPSILON_M {
                 continue;
