@@ -438,7 +438,12 @@ impl Medium {
             let (p, pre) = if own {
                 (0.0, false)
             } else {
-                if !maybe_within(&pos, cos_here, &a.meta.position, cutoff + DISTANCE_EPSILON_M) {
+                if !maybe_within(
+                    &pos,
+                    cos_here,
+                    &a.meta.position,
+                    cutoff + DISTANCE_EPSILON_M,
+                ) {
                     continue;
                 }
                 let d = a.meta.position.distance_m(&pos);
@@ -610,7 +615,12 @@ impl Medium {
                 continue;
             }
             let node = &nodes[slot];
-            if !maybe_within(&meta.position, cos_tx, &node.position, cutoff + DISTANCE_EPSILON_M) {
+            if !maybe_within(
+                &meta.position,
+                cos_tx,
+                &node.position,
+                cutoff + DISTANCE_EPSILON_M,
+            ) {
                 continue;
             }
             let d = meta.position.distance_m(&node.position);
