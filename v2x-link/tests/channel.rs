@@ -92,6 +92,15 @@ fn drain(m: &mut Medium) -> Vec<(u32, u32, u32, Instant)> {
     out
 }
 
+/// The senders of what `rx` received until the medium is idle, in order.
+fn senders_heard_at(m: &mut Medium, rx: u32) -> Vec<u32> {
+    drain(m)
+        .into_iter()
+        .filter(|d| d.0 == rx)
+        .map(|d| d.1)
+        .collect()
+}
+
 trait AdvanceTo {
     fn advance_to(&mut self, t: Instant);
 }
@@ -132,11 +141,7 @@ fn a_much_stronger_frame_is_captured_the_weaker_lost() {
     let mut m = medium(&channel(), 1, &[(1, -5.0), (2, 0.0), (3, 200.0)]);
     send(&mut m, 1, 0, T1);
     send(&mut m, 3, 0, T1);
-    let at_b: Vec<u32> = drain(&mut m)
-        .into_iter()
-        .filter(|d| d.0 == 2)
-        .map(|d| d.1)
-        .collect();
+    let at_b: Vec<u32> = senders_heard_at(&mut m, 2);
     assert_eq!(at_b, [1], "A captured at B, C lost");
     assert_eq!(m.stats().dropped.by_name("collision"), 1);
     // The same weak frame alone is received.
@@ -156,11 +161,7 @@ fn without_frame_capture_a_receiver_locked_onto_a_weak_frame_loses_a_strong_one(
         let mut m = medium(cfg, 1, &nodes);
         send(&mut m, 1, 0, a_at);
         send(&mut m, 3, 0, c_at);
-        drain(&mut m)
-            .into_iter()
-            .filter(|d| d.0 == 2)
-            .map(|d| d.1)
-            .collect()
+        senders_heard_at(&mut m, 2)
     };
     let capture = channel();
     let lock = LinkConfig {
@@ -180,11 +181,7 @@ fn without_frame_capture_a_receiver_locked_onto_a_weak_frame_loses_a_strong_one(
     let mut m = medium(&lock, 1, &[(1, -1100.0), (2, 0.0), (3, 5.0)]);
     send(&mut m, 1, 0, T1);
     send(&mut m, 3, 0, t2);
-    let got: Vec<u32> = drain(&mut m)
-        .into_iter()
-        .filter(|d| d.0 == 2)
-        .map(|d| d.1)
-        .collect();
+    let got: Vec<u32> = senders_heard_at(&mut m, 2);
     assert_eq!(got, [3]);
 }
 
