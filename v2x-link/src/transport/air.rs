@@ -50,7 +50,6 @@ pub const HEARD_FOR_US: u64 = 2_000_000;
 
 #[derive(Debug, Clone, Copy)]
 struct Heard {
-    sender: NodeId,
     end: u64,
     mw: f64,
     /// `frame_capture = false`: this node could not lock onto it (it was
@@ -130,17 +129,10 @@ impl Air {
         airtime_us(wsm_len, self.rate_mbps).expect("validated data rate")
     }
 
-    /// A frame of `sender` that started at `start_us` with `wsm_len` octets
+    /// A frame that started at `start_us` with `wsm_len` octets
     /// reached this node at `dbm` (faded); `detectable` when the radio model
     /// would deliver it alone. Returns its place on the air.
-    pub fn heard(
-        &mut self,
-        sender: NodeId,
-        start_us: u64,
-        wsm_len: usize,
-        dbm: f64,
-        detectable: bool,
-    ) -> OnAir {
+    pub fn heard(&mut self, start_us: u64, wsm_len: usize, dbm: f64, detectable: bool) -> OnAir {
         let end = start_us + self.airtime_us(wsm_len);
         self.forget(start_us);
         let p = if dbm.is_finite() { mw(dbm) } else { 0.0 };
@@ -168,7 +160,6 @@ impl Air {
         self.heard.insert(
             (start_us, id),
             Heard {
-                sender,
                 end,
                 mw: p,
                 blocked,
@@ -220,38 +211,36 @@ impl Air {
 
     /// When (µs) a frame handed over at `now_us` goes on air (module docs).
     pub fn access(&mut self, now_us: u64) -> u64 {
-        let aifs = self.edca.aifs_us();
-        // Busy until the last sensed frame's end: idle at once, or only
-        // after AIFS and a backoff.
-        match self.busy_until(now_us) {
-            Some(busy) if busy + aifs > now_us => {
-                let slots = u64::from(self.rng.gen_range(0..=self.edca.cw_min));
-                let mut at = busy + aifs + slots * SLOT_US;
-                // Frames heard that start before then keep the medium busy.
-                for _ in 0..64 {
-                    match self.busy_until(at) {
-                        Some(b) if b + aifs > at => at = b + aifs + slots * SLOT_US,
-                        _ => break,
-                    }
-                }
-                at
-            }
-            _ => now_us,
-        }
+        // Frames heard that start before then keep the medium busy.
+        self.wait_for_idle(now_us, 65)
     }
 
     /// Called when the time `start_us` that [`Air::access`] gave has come:
     /// a frame heard meanwhile that keeps the medium busy then pushes the
     /// start past its end, AIFS and a fresh backoff; otherwise `start_us`.
     pub fn defer(&mut self, start_us: u64) -> u64 {
+        self.wait_for_idle(start_us, 1)
+    }
+
+    /// From `t`: at once when the medium is idle (and was for AIFS), else
+    /// past the busy period's end, AIFS and a backoff of 0..=CWmin slots
+    /// (drawn once), re-checked up to `rounds` times against the frames
+    /// heard that start before then.
+    fn wait_for_idle(&mut self, t: u64, rounds: usize) -> u64 {
         let aifs = self.edca.aifs_us();
-        match self.busy_until(start_us) {
-            Some(b) if b + aifs > start_us => {
-                let slots = u64::from(self.rng.gen_range(0..=self.edca.cw_min));
-                b + aifs + slots * SLOT_US
+        let mut slots = None;
+        let mut at = t;
+        for _ in 0..rounds {
+            match self.busy_until(at) {
+                Some(busy) if busy + aifs > at => {
+                    let cw = self.edca.cw_min;
+                    let n = *slots.get_or_insert_with(|| u64::from(self.rng.gen_range(0..=cw)));
+                    at = busy + aifs + n * SLOT_US;
+                }
+                _ => break,
             }
-            _ => start_us,
         }
+        at
     }
 
     /// The end of the medium's busy period covering `t` (or ending within
@@ -313,11 +302,6 @@ impl Air {
     pub fn access_totals(&self) -> (u64, u64, u64) {
         self.accesses
     }
-
-    /// The sender of frame `frame`, if still held.
-    pub fn sender_of(&self, frame: &OnAir) -> Option<NodeId> {
-        self.heard.get(&(frame.start, frame.id)).map(|h| h.sender)
-    }
 }
 
 #[cfg(test)]
@@ -336,20 +320,20 @@ mod tests {
     #[test]
     fn overlapping_equal_frames_collide_and_apart_they_do_not() {
         let mut air = Air::new(&cfg(), 1, NodeId(9));
-        let a = air.heard(NodeId(1), 1_000, 100, -70.0, true);
-        let b = air.heard(NodeId(2), 1_100, 100, -70.0, true);
+        let a = air.heard(1_000, 100, -70.0, true);
+        let b = air.heard(1_100, 100, -70.0, true);
         assert_eq!(air.decide(&a), Err(LossReason::Collision));
         assert_eq!(air.decide(&b), Err(LossReason::Collision));
-        let c = air.heard(NodeId(3), 10_000, 100, -70.0, true);
+        let c = air.heard(10_000, 100, -70.0, true);
         assert_eq!(air.decide(&c), Ok(()));
         // 10 dB stronger than what overlaps it: captured.
-        let d = air.heard(NodeId(1), 20_000, 100, -60.0, true);
-        let e = air.heard(NodeId(2), 20_050, 100, -70.0, true);
+        let d = air.heard(20_000, 100, -60.0, true);
+        let e = air.heard(20_050, 100, -70.0, true);
         assert_eq!(air.decide(&d), Ok(()));
         assert_eq!(air.decide(&e), Err(LossReason::Collision));
         // Own transmission overlapping: half duplex.
         air.transmitted(30_000, 30_000, 30_232);
-        let f = air.heard(NodeId(1), 30_100, 100, -60.0, true);
+        let f = air.heard(30_100, 100, -60.0, true);
         assert_eq!(air.decide(&f), Err(LossReason::HalfDuplex));
     }
 
@@ -360,13 +344,13 @@ mod tests {
             ..cfg()
         };
         let mut air = Air::new(&c, 1, NodeId(9));
-        let weak = air.heard(NodeId(1), 1_000, 100, -85.0, true);
-        let strong = air.heard(NodeId(2), 1_050, 100, -60.0, true);
+        let weak = air.heard(1_000, 100, -85.0, true);
+        let strong = air.heard(1_050, 100, -60.0, true);
         assert_eq!(air.decide(&strong), Err(LossReason::Collision));
         assert_eq!(air.decide(&weak), Err(LossReason::Collision));
         // Undetectable first frame: no lock.
-        let _faint = air.heard(NodeId(1), 10_000, 100, -96.0, false);
-        let strong = air.heard(NodeId(2), 10_050, 100, -60.0, true);
+        let _faint = air.heard(10_000, 100, -96.0, false);
+        let strong = air.heard(10_050, 100, -60.0, true);
         assert_eq!(air.decide(&strong), Ok(()));
     }
 
@@ -376,7 +360,7 @@ mod tests {
         // Idle: at once.
         assert_eq!(air.access(500), 500);
         // A sensed frame (-70 dBm >= -85) on air from 1000 to 1232.
-        let f = air.heard(NodeId(1), 1_000, 100, -70.0, true);
+        let f = air.heard(1_000, 100, -70.0, true);
         assert_eq!(f.end, 1_232);
         let aifs = Edca::ocb(crate::config::AccessCategory::Vo).aifs_us();
         for _ in 0..50 {
@@ -389,12 +373,12 @@ mod tests {
         assert_eq!(air.access(5_000), 5_000);
         // Too weak to sense (-90 dBm < -85 dBm, far below the energy
         // threshold): no deferral.
-        air.heard(NodeId(2), 6_000, 100, -90.0, true);
+        air.heard(6_000, 100, -90.0, true);
         assert_eq!(air.access(6_100), 6_100);
         // A frame heard after access gave its start, on air then: deferred.
         let start = air.access(8_000);
         assert_eq!(start, 8_000);
-        let g = air.heard(NodeId(3), 7_990, 100, -70.0, true);
+        let g = air.heard(7_990, 100, -70.0, true);
         let later = air.defer(start);
         assert!(later >= g.end + aifs, "{later}");
         assert_eq!(air.defer(later), later);
@@ -407,12 +391,12 @@ mod tests {
     fn a_flood_is_bounded() {
         let mut air = Air::new(&cfg(), 1, NodeId(9));
         for k in 0..(MAX_HEARD as u64 + 1_000) {
-            air.heard(NodeId(k as u32), 1_000 + k, 10, -80.0, true);
+            air.heard(1_000 + k, 10, -80.0, true);
         }
         assert_eq!(air.held(), MAX_HEARD);
         assert_eq!(air.evicted(), 1_000);
         // And forgotten once old.
-        air.heard(NodeId(1), 10_000_000, 10, -80.0, true);
+        air.heard(10_000_000, 10, -80.0, true);
         assert_eq!(air.held(), 1);
     }
 }

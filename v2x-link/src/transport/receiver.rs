@@ -297,7 +297,6 @@ impl Receiver {
                 // Heard whether or not it can be decoded here: it interferes.
                 let (decision, dbm) = self.model.deliver_with_power(now, &meta, rx_pos);
                 let on_air = air.lock().heard(
-                    meta.sender,
                     meta.tx_time.micros(),
                     datagram.len() - header_len,
                     dbm,
