@@ -101,6 +101,8 @@ pub struct SumoTraffic {
     child: Child,
     client: Client,
     freeway: Freeway,
+    /// `freeway.loop_sites()`, made once.
+    loop_sites: Vec<LoopSite>,
     files: SumoFiles,
     version: (i32, String),
     sumo_steps: u64,
@@ -169,6 +171,7 @@ impl SumoTraffic {
             }
         };
         let mut sumo = SumoTraffic {
+            loop_sites: freeway.loop_sites(),
             child,
             client,
             freeway,
@@ -358,10 +361,16 @@ impl SumoTraffic {
         Ok(())
     }
 
+    /// The freeway's induction loops, in the order [`SumoTraffic::loops`]
+    /// reads them.
+    pub fn loop_sites(&self) -> &[LoopSite] {
+        &self.loop_sites
+    }
+
     /// The induction loops' last-step values.
     pub fn loops(&mut self) -> Result<Vec<LoopReading>, SumoError> {
-        let sites = self.freeway.loop_sites();
-        let requests: Vec<Request> = sites
+        let requests: Vec<Request> = self
+            .loop_sites
             .iter()
             .flat_map(|s| {
                 [
@@ -381,8 +390,9 @@ impl SumoTraffic {
                 _ => None,
             })
             .collect();
-        sites
-            .into_iter()
+        self.loop_sites
+            .iter()
+            .cloned()
             .zip(values.chunks(2))
             .map(|(site, v)| match v {
                 [Some(n), Some(speed)] => Ok(LoopReading {

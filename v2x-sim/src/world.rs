@@ -85,7 +85,9 @@ struct SumoCars {
     by_id: HashMap<String, Option<usize>>,
     summary: SumoSummary,
     meter: TrafficMeter,
-    /// Per induction loop, its last [`crate::traffic::LoopMeter::WINDOW_S`].
+    /// Per induction loop, its last [`crate::traffic::LoopMeter::WINDOW_S`];
+    /// empty unless an RSU detects from loops (set once the nodes exist,
+    /// [`SumoCars::meter_loops`]).
     loops: Vec<crate::traffic::LoopMeter>,
 }
 
@@ -136,6 +138,18 @@ impl SumoCars {
             meter,
             loops: Vec::new(),
         }))
+    }
+
+    /// Reads the induction loops from now on, one meter per loop over the
+    /// last [`crate::traffic::LoopMeter::WINDOW_S`] of SUMO steps.
+    fn meter_loops(&mut self) {
+        let window = (crate::traffic::LoopMeter::WINDOW_S / self.dt.as_secs_f64())
+            .round()
+            .max(1.0) as usize;
+        let n = self.sumo.loop_sites().len();
+        self.loops = (0..n)
+            .map(|_| crate::traffic::LoopMeter::new(window))
+            .collect();
     }
 }
 
@@ -324,7 +338,15 @@ impl World {
                 None
             });
         }
-        let sumo = SumoCars::start(scenario, keys, epoch)?;
+        let mut sumo = SumoCars::start(scenario, keys, epoch)?;
+        if let Some(s) = sumo.as_mut() {
+            if nodes
+                .iter()
+                .any(|n| matches!(n, AnyNode::Sender(x) if x.detects_from_loops()))
+            {
+                s.meter_loops();
+            }
+        }
         let reach_m = RadioModel::new(&scenario.link, scenario.run.seed, EGO_ID, epoch)
             .map_err(MediumError::from)?
             .max_range_m()
@@ -464,32 +486,21 @@ impl World {
             AnyNode::Sender(s) => s.detector().map(|d| d.last().map(|(t, q)| (t, q.back_m))),
             _ => None,
         });
-        let loops_wanted = self
-            .nodes
-            .iter()
-            .any(|n| matches!(n, AnyNode::Sender(x) if x.detects_from_loops()));
         let Some(s) = self.sumo.as_mut() else {
             return Ok(());
         };
         s.sumo.step()?;
         let t_s = now.saturating_since(self.epoch).as_secs_f64();
-        if loops_wanted {
+        if !s.loops.is_empty() {
             // Each loop that had vehicles over it in the step, at their
             // mean speed, as a point of the road (ids from u32::MAX down:
             // no vehicle's).
             let readings = s.sumo.loops()?;
-            // Over the last LOOP_WINDOW_S of SUMO steps.
-            let window = (crate::traffic::LoopMeter::WINDOW_S / s.dt.as_secs_f64())
-                .round()
-                .max(1.0) as usize;
-            s.loops
-                .resize_with(readings.len(), || crate::traffic::LoopMeter::new(window));
             // One point per loop site, at its slowest lane's speed, so that
             // one site (vehicles merging before a drop) is not a queue by
             // itself: the detector's rule wants two points within its gap.
             let mut sites: Vec<(f64, f64)> = Vec::new();
-            for (k, r) in readings.iter().enumerate() {
-                let meter = &mut s.loops[k];
+            for (r, meter) in readings.iter().zip(&mut s.loops) {
                 meter.step(r.vehicles, r.mean_speed_mps);
                 let Some(speed) = meter.speed_mps() else {
                     continue;
