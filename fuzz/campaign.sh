@@ -24,6 +24,11 @@ SEED=${FUZZ_SEED:-$(date -u +%Y%m%d)}
 SANITIZER=${SANITIZER:-none}
 BUILD=(-s "$SANITIZER")
 [ "$SANITIZER" = address ] || BUILD+=(--target-dir "target-$SANITIZER")
+# Per-target libFuzzer flags. receive_path: inputs up to 512 octets (libFuzzer's
+# default grows to 4,096), since one input's cost grows with its length (each octet
+# can be a flood of 64 datagrams, or up to 65 s of control ticks): 512 octets still
+# reach every bound (128 floods pass MAX_PAIRS' 8,192 pairs, 16 the queue's 1,024).
+declare -A FLAGS=([receive_path]="-max_len=512")
 ALL=(uper_decode uper_roundtrip wsmp_dot2 link_frame obu_datagram receive_path spdu_verify)
 TARGETS=("$@")
 [ ${#TARGETS[@]} -eq 0 ] && TARGETS=("${ALL[@]}")
@@ -35,7 +40,7 @@ for t in "${TARGETS[@]}"; do
   before=$(ls "artifacts/$t" | wc -l)
   log=$(mktemp)
   cargo fuzz run "${BUILD[@]}" "$t" "corpus/$t" -- -seed="$SEED" -runs="$RUNS" -timeout=10 \
-    -rss_limit_mb=2048 -malloc_limit_mb=64 -print_final_stats=1 >"$log" 2>&1
+    -rss_limit_mb=2048 -malloc_limit_mb=64 -print_final_stats=1 ${FLAGS[$t]:-} >"$log" 2>&1
   runs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$log" | grep -o '[0-9]*$')
   rate=$(grep -o 'stat::average_exec_per_sec: *[0-9]*' "$log" | grep -o '[0-9]*$')
   if [ "$(ls "artifacts/$t" | wc -l)" -gt "$before" ]; then
@@ -43,7 +48,7 @@ for t in "${TARGETS[@]}"; do
   else
     result="clean"
   fi
-  echo "$(date -u +%FT%TZ) seed=$SEED sanitizer=$SANITIZER $t ${runs:-?} ${rate:-?}/s $result" | tee -a campaign.log
+  echo "$(date -u +%FT%TZ) seed=$SEED sanitizer=$SANITIZER ${FLAGS[$t]:+${FLAGS[$t]} }$t ${runs:-?} ${rate:-?}/s $result" | tee -a campaign.log
   rm -f "$log"
 done
 exit $failed

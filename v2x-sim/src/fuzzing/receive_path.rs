@@ -38,8 +38,11 @@ use super::agent_in_range_with;
 /// covers its 120 s), and what the agent sends is not the receive path.
 pub const EGO_BSM_INTERVAL: Duration = Duration::from_secs(10);
 
-/// Simulated time one input may cover at most.
-const MAX_SPAN: Duration = Duration::from_secs(120);
+/// Simulated time one input may cover at most: just past the planner's
+/// 60 s validity clamp (`dsh::PlannerParams::max_validity_s`), so that
+/// reports expire within an input. It was 120 s, and an input's cost is
+/// mostly the control ticks of the time it covers.
+const MAX_SPAN: Duration = Duration::from_secs(65);
 
 /// The receive path under test. Clone one made once to skip the set-up
 /// (the agent's first 20 s) for each input: the fuzz target does.
