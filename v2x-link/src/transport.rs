@@ -254,6 +254,107 @@ pub struct AccessCounters {
     pub delay_us_max: u64,
     /// Frames heard that were forgotten early ([`air::MAX_HEARD`] held).
     pub heard_evicted: u64,
+    /// Frames dropped because [`MAC_QUEUE`] were already waiting for the
+    /// medium.
+    pub queue_full: u64,
+}
+
+/// Frames a node's channel access holds at most (its EDCA queue); more are
+/// dropped and counted ([`AccessCounters::queue_full`]).
+pub const MAC_QUEUE: usize = 64;
+
+/// A frame waiting for the medium.
+#[derive(Debug)]
+struct Queued {
+    meta: TxMeta,
+    wsm: Vec<u8>,
+    /// When the node handed it over (the emulation clock).
+    handed: Instant,
+}
+
+/// `model = "channel"`: the node's channel access, a task that takes the
+/// frames it is handed in order and sends each when the medium it hears
+/// allows ([`run_access`]).
+#[derive(Debug)]
+struct Access {
+    air: SharedAir,
+    queue: mpsc::Sender<Queued>,
+    task: JoinHandle<()>,
+    queue_full: Arc<std::sync::atomic::AtomicU64>,
+}
+
+impl Access {
+    fn counters(&self) -> AccessCounters {
+        Self::counters_of(&self.air, &self.queue_full)
+    }
+
+    fn counters_of(air: &SharedAir, queue_full: &std::sync::atomic::AtomicU64) -> AccessCounters {
+        let a = air.lock();
+        let (frames, sum, max) = a.access_totals();
+        AccessCounters {
+            frames,
+            delay_us_sum: sum,
+            delay_us_max: max,
+            heard_evicted: a.evicted(),
+            queue_full: queue_full.load(std::sync::atomic::Ordering::Relaxed),
+        }
+    }
+
+    /// Sends what waits, then stops; the counters after.
+    async fn finish(self) -> AccessCounters {
+        let Access {
+            air,
+            queue,
+            task,
+            queue_full,
+        } = self;
+        drop(queue);
+        if let Err(e) = task.await {
+            tracing::error!(error = %e, "the channel access task failed");
+        }
+        Self::counters_of(&air, &queue_full)
+    }
+}
+
+/// The channel access task: per frame, from its handover,
+/// [`air::Air::access`] (which waits for the node's previous frame too); then waits for that
+/// start, re-checked with [`air::Air::defer`] against what was heard
+/// meanwhile, stamps the link frame with it and sends. The node's own loop
+/// never waits for the medium.
+async fn run_access(
+    mut queue: mpsc::Receiver<Queued>,
+    air: SharedAir,
+    clock: Clock,
+    spin: std::time::Duration,
+    mut sender: UdpSender,
+) {
+    while let Some(q) = queue.recv().await {
+        let from = clock.now().max(q.handed).micros();
+        let mut start = air.lock().access(from);
+        // Frames heard while waiting can keep the medium busy.
+        for _ in 0..8 {
+            let at = Instant::from_micros(start);
+            if at > clock.now() {
+                hold_until(clock.mono_at(at), spin).await;
+            }
+            let again = air.lock().defer(start);
+            if again == start {
+                break;
+            }
+            start = again;
+        }
+        {
+            let mut a = air.lock();
+            let end = start + a.airtime_us(q.wsm.len());
+            a.transmitted(q.handed.micros(), start, end);
+        }
+        let meta = TxMeta {
+            tx_time: Instant::from_micros(start),
+            ..q.meta
+        };
+        // Failures are counted by the sender.
+        let _ = sender.send(&meta, &q.wsm).await;
+    }
 }
 
 /// The transport's counters: the send side and the [`RxCounters`].
@@ -586,8 +687,8 @@ pub struct UdpTransport {
     /// A frame taken from the channel before its delivery time.
     held: Option<Delivered>,
     /// `model = "channel"`: the channel this node hears (shared with its
-    /// receiving side).
-    air: Option<SharedAir>,
+    /// receiving side), and its access task.
+    access: Option<Access>,
 }
 
 /// Whichever runs the receive side.
@@ -634,6 +735,22 @@ impl UdpTransport {
         let air = core.air();
         let receiver =
             Self::start_receiver(config, clock, &socket, core, position, out, &counters)?;
+        let access = air.map(|air| {
+            let (queue, waiting) = mpsc::channel(MAC_QUEUE);
+            let task = tokio::spawn(run_access(
+                waiting,
+                air.clone(),
+                clock,
+                config.delivery_spin,
+                UdpSender::new(Arc::clone(&socket), counters.clone()),
+            ));
+            Access {
+                air,
+                queue,
+                task,
+                queue_full: Arc::default(),
+            }
+        });
         Ok(UdpTransport {
             sender: UdpSender::new(socket, counters.clone()),
             deliveries,
@@ -642,7 +759,7 @@ impl UdpTransport {
             clock,
             spin: config.delivery_spin,
             held: None,
-            air,
+            access,
         })
     }
 
@@ -691,38 +808,33 @@ impl UdpTransport {
 
     /// Sends a frame; see [`UdpSender::send`].
     ///
-    /// With `model = "channel"` the frame first goes through channel
-    /// access ([`air::Air::access`]): this waits until the medium this node
-    /// hears allows it, then stamps the link frame with that time (its
-    /// start on air), so the access delay adds to the frame's latency.
+    /// With `model = "channel"` the frame is queued for channel access
+    /// ([`run_access`]) and this returns at once: it goes on air when the
+    /// medium this node hears allows, its link frame stamped with that time
+    /// (its start on air), so the access delay adds to its latency. A frame
+    /// handed over while [`MAC_QUEUE`] wait is dropped and counted.
     pub async fn send(&mut self, meta: &TxMeta, wsm: &[u8]) -> io::Result<()> {
-        let Some(air) = self.air.clone() else {
+        let Some(access) = &self.access else {
             return self.sender.send(meta, wsm).await;
         };
-        let now = self.clock.now().max(meta.tx_time);
-        let mut start = air.lock().access(now.micros());
-        // Frames heard while waiting can keep the medium busy.
-        for _ in 0..8 {
-            let at = Instant::from_micros(start);
-            if at > self.clock.now() {
-                hold_until(self.clock.mono_at(at), self.spin).await;
-            }
-            let again = air.lock().defer(start);
-            if again == start {
-                break;
-            }
-            start = again;
-        }
-        {
-            let mut a = air.lock();
-            let end = start + a.airtime_us(wsm.len());
-            a.transmitted(now.micros(), start, end);
-        }
-        let meta = TxMeta {
-            tx_time: Instant::from_micros(start),
-            ..*meta
+        let q = Queued {
+            meta: *meta,
+            wsm: wsm.to_vec(),
+            handed: self.clock.now().max(meta.tx_time),
         };
-        self.sender.send(&meta, wsm).await
+        match access.queue.try_send(q) {
+            Ok(()) => Ok(()),
+            Err(mpsc::error::TrySendError::Full(_)) => {
+                access
+                    .queue_full
+                    .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                Ok(())
+            }
+            Err(mpsc::error::TrySendError::Closed(_)) => Err(io::Error::new(
+                io::ErrorKind::BrokenPipe,
+                "the channel access task has stopped",
+            )),
+        }
     }
 
     /// The next delivered frame (`None` once the receive loop has stopped
@@ -763,16 +875,7 @@ impl UdpTransport {
     }
 
     fn access_counters(&self) -> Option<AccessCounters> {
-        self.air.as_ref().map(|air| {
-            let a = air.lock();
-            let (frames, sum, max) = a.access_totals();
-            AccessCounters {
-                frames,
-                delay_us_sum: sum,
-                delay_us_max: max,
-                heard_evicted: a.evicted(),
-            }
-        })
+        self.access.as_ref().map(Access::counters)
     }
 
     /// A handle to the counters, readable from elsewhere.
@@ -787,7 +890,11 @@ impl UdpTransport {
     /// delivered, so `delivered` is what the node handled.
     pub async fn close(mut self) -> Counters {
         let counters = self.counters.clone();
-        let access = self.access_counters();
+        // The frames waiting for the medium go first.
+        let access = match self.access.take() {
+            Some(access) => Some(access.finish().await),
+            None => None,
+        };
         let last = match self.receiver {
             ReceiverTask::Tokio { shutdown, task } => {
                 let _ = shutdown.send(());

@@ -451,3 +451,71 @@ fn channel_model_collides_overlapping_frames_and_defers_a_sender_that_hears_one(
         },
     );
 }
+
+/// `model = "channel"` over UDP: a node hands frames over without waiting
+/// for the medium; they wait in its access queue (at most `MAC_QUEUE`, the
+/// rest dropped and counted) and go on air in order, each after the end of
+/// the one before, AIFS and a backoff.
+#[test]
+fn channel_access_queues_frames_in_order_and_counts_a_full_queue() {
+    in_netns(
+        "channel_access_queues_frames_in_order_and_counts_a_full_queue",
+        || async {
+            let cfg = LinkConfig {
+                model: LinkModel::Channel,
+                latency_ms: 2.0,
+                jitter_ms: 0.0,
+                fading: false,
+                ..LinkConfig::default()
+            };
+            let handed = v2x_link::transport::MAC_QUEUE as u32 + 5;
+            let (mut a, _pa) = node(1, &cfg);
+            let (mut r, _pr) = node(3, &cfg);
+            let wsm = vec![0x5a; 100];
+            let air = v2x_link::channel::airtime_us(wsm.len(), cfg.data_rate_mbps).unwrap();
+            // Handed over back to back, with no await between them that
+            // waits: the access task takes one or two off the queue
+            // meanwhile at most.
+            for seq in 0..handed {
+                a.send(&meta(1, seq), &wsm).await.unwrap();
+            }
+            let ca = a.close().await;
+            let access = ca.access.clone().expect("channel access counters");
+            println!("A: {ca}, {access:?}");
+            assert_eq!(access.frames + access.queue_full, u64::from(handed));
+            assert!((3..=5).contains(&access.queue_full), "{access:?}");
+            assert_eq!(ca.sent, access.frames);
+            let mut starts = Vec::new();
+            for _ in 0..access.frames {
+                let d = recv(&mut r).await;
+                assert_eq!(d.info.sender, NodeId(1));
+                starts.push((d.info.seq, d.info.tx_time));
+            }
+            // In the order handed over (the dropped ones the last), none
+            // overlapping: each at least its airtime and AIFS (58 µs at
+            // AC_VO) after the one before (more when this process took
+            // longer than that to send it).
+            let mut gaps = Vec::new();
+            for (k, w) in starts.windows(2).enumerate() {
+                assert_eq!(w[0].0, k as u32);
+                assert_eq!(w[1].0, k as u32 + 1);
+                let gap = w[1].1.saturating_since(w[0].1).as_micros() as u64;
+                assert!(
+                    gap >= air + 58,
+                    "frame {} started {gap} µs after the one before ({air} µs on air)",
+                    k + 1
+                );
+                gaps.push(gap);
+            }
+            gaps.sort_unstable();
+            println!(
+                "gaps between starts: min {} µs, median {} µs, max {} µs",
+                gaps[0],
+                gaps[gaps.len() / 2],
+                gaps[gaps.len() - 1]
+            );
+            let cr = r.close().await;
+            assert_eq!(cr.rx.dropped("collision"), 0, "R: {cr}");
+        },
+    );
+}

@@ -244,7 +244,7 @@ impl Air {
     }
 
     /// The end of the medium's busy period covering `t` (or ending within
-    /// AIFS before it), if any.
+    /// AIFS before it), if any: frames heard, and this node's own.
     fn busy_until(&self, t: u64) -> Option<u64> {
         let aifs = self.edca.aifs_us();
         let mut busy: Option<u64> = None;
@@ -261,6 +261,13 @@ impl Air {
         }
         if energy >= self.energy_mw {
             busy = Some(busy.map_or(energy_end, |b| b.max(energy_end)));
+        }
+        // Its own last frame (they never overlap): the next waits for its
+        // end, AIFS and a backoff like any other.
+        if let Some(&(start, end)) = self.own.back() {
+            if start <= t && end + aifs > t {
+                busy = Some(busy.map_or(end, |b| b.max(end)));
+            }
         }
         busy
     }
@@ -385,6 +392,14 @@ mod tests {
         air.transmitted(8_000, later, later + 232);
         air.transmitted(9_000, 9_000, 9_232);
         assert_eq!(air.access_totals(), (2, later - 8_000, later - 8_000));
+        // Its own frame keeps it from sending the next until its end,
+        // AIFS and a backoff.
+        let next = air.access(9_100);
+        assert!(
+            next >= 9_232 + aifs && next <= 9_232 + aifs + 3 * SLOT_US,
+            "{next}"
+        );
+        assert_eq!(air.access(9_232 + aifs), 9_232 + aifs);
     }
 
     #[test]
