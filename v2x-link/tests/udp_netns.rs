@@ -480,7 +480,7 @@ fn channel_access_queues_frames_in_order_and_counts_a_full_queue() {
                 a.send(&meta(1, seq), &wsm).await.unwrap();
             }
             let ca = a.close().await;
-            let access = ca.access.clone().expect("channel access counters");
+            let access = ca.access.expect("channel access counters");
             println!("A: {ca}, {access:?}");
             assert_eq!(access.frames + access.queue_full, u64::from(handed));
             assert!((3..=5).contains(&access.queue_full), "{access:?}");
