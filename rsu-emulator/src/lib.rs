@@ -151,6 +151,20 @@ pub struct SenderParams {
     /// The detector takes induction loop readings, fed by the runner
     /// ([`SenderNode::observe_loop`], `"loops"`).
     pub detect_from_loops: bool,
+    /// A UAV's camera, fed by the runner ([`SenderNode::observe_camera`]).
+    pub camera: Option<Camera>,
+}
+
+/// A UAV camera looking straight down (`[uav] detection = "camera"`): the
+/// vehicles within its footprint, each seen with a Gaussian error.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Camera {
+    /// Half the footprint's length along the road (m), either side of the UAV.
+    pub half_footprint_m: f64,
+    /// Standard deviation of a vehicle's along-road position (m).
+    pub position_error_m: f64,
+    /// Standard deviation of a vehicle's speed (m/s).
+    pub speed_error_mps: f64,
 }
 
 impl SenderParams {
@@ -178,6 +192,7 @@ impl SenderParams {
             detection: None,
             detect_from_bsm: false,
             detect_from_loops: false,
+            camera: None,
         }
     }
 
@@ -221,6 +236,17 @@ impl SenderParams {
             validity_s: uav.validity_s,
             noise_m: uav.noise_m,
             messages: uav.messages,
+            detection: (uav.detection == v2x_scenario::UavDetection::Camera).then(|| {
+                detect::DetectorParams {
+                    speed_threshold_mps: uav.queue_speed_threshold_mps,
+                    ..detect::DetectorParams::default()
+                }
+            }),
+            camera: (uav.detection == v2x_scenario::UavDetection::Camera).then(|| Camera {
+                half_footprint_m: uav.camera_half_footprint_m(),
+                position_error_m: uav.camera_position_error_m,
+                speed_error_mps: uav.camera_speed_error_mps,
+            }),
             ..Self::common(scenario, Role::Uav, uav.id, epoch, psid)
         })
     }
@@ -250,6 +276,8 @@ pub struct SenderNode {
     /// Along-road position (m) and altitude (m).
     along_m: f64,
     altitude_m: f64,
+    /// Where it started (m): a camera UAV's station.
+    station_m: f64,
     uav_speed_mps: f64,
     hover_offset_m: f64,
     tx_interval: Duration,
@@ -276,6 +304,8 @@ pub struct SenderNode {
     detector: Option<detect::QueueDetector>,
     detect_from_bsm: bool,
     detect_from_loops: bool,
+    /// With its (position, speed) error distributions.
+    camera: Option<(Camera, Normal<f64>, Normal<f64>)>,
 }
 
 /// A step of the sender's own clock (the one that stamps its messages'
@@ -324,6 +354,7 @@ impl SenderNode {
             id: NodeId(p.id),
             epoch,
             along_m: p.along_m,
+            station_m: p.along_m,
             altitude_m: p.altitude_m,
             uav_speed_mps: p.uav_speed_mps,
             hover_offset_m: p.hover_offset_m,
@@ -350,6 +381,10 @@ impl SenderNode {
             detector: p.detection.map(detect::QueueDetector::new),
             detect_from_bsm: p.detect_from_bsm,
             detect_from_loops: p.detect_from_loops,
+            camera: p.camera.map(|c| {
+                let n = |sd: f64| Normal::new(0.0, sd.max(0.0)).expect("a finite error");
+                (c, n(c.position_error_m), n(c.speed_error_mps))
+            }),
             road: p.road,
             truth: p.truth,
             tx_power_dbm: p.tx_power_dbm,
@@ -391,6 +426,41 @@ impl SenderNode {
                 d.observe(o);
             }
         }
+    }
+
+    /// Its camera, with `[uav] detection = "camera"`.
+    pub fn camera(&self) -> Option<Camera> {
+        self.camera.map(|c| c.0)
+    }
+
+    /// What its camera sees at `t_s` (scenario s) of `vehicles` (id,
+    /// along-road m, speed m/s: every vehicle on the road): those within
+    /// its footprint now go to its detector, each position and speed with
+    /// the camera's error (a speed never below 0). Returns how many it saw.
+    /// Nothing without a camera.
+    pub fn observe_camera(
+        &mut self,
+        t_s: f64,
+        vehicles: impl IntoIterator<Item = (u32, f64, f64)>,
+    ) -> usize {
+        let (Some((camera, pos_err, speed_err)), Some(d)) = (self.camera, self.detector.as_mut())
+        else {
+            return 0;
+        };
+        let mut seen = 0;
+        for (id, along_m, speed_mps) in vehicles {
+            if (along_m - self.along_m).abs() > camera.half_footprint_m {
+                continue;
+            }
+            seen += 1;
+            d.observe(detect::Observation {
+                id,
+                along_m: along_m + pos_err.sample(&mut self.rng),
+                speed_mps: (speed_mps + speed_err.sample(&mut self.rng)).max(0.0),
+                t_s,
+            });
+        }
+        seen
     }
 
     /// The queue it reports at `t` (scenario s): its detector's, or the
@@ -458,7 +528,15 @@ impl SenderNode {
         }
         let dt = now.saturating_since(self.last_move).as_secs_f64();
         self.last_move = now;
-        let target = self.truth.back_at(self.scenario_s(now)) + self.hover_offset_m;
+        // Over the back of queue: the scripted one, or the one its camera
+        // detects; back to its station (where it started) while it
+        // detects none.
+        let target = match (&self.camera, &self.detector) {
+            (Some(_), Some(d)) => d
+                .last()
+                .map_or(self.station_m, |(_, q)| q.back_m + self.hover_offset_m),
+            _ => self.truth.back_at(self.scenario_s(now)) + self.hover_offset_m,
+        };
         let step = self.uav_speed_mps * dt;
         let gap = target - self.along_m;
         self.along_m += gap.clamp(-step, step);

@@ -150,6 +150,26 @@ pub fn check(s: &Scenario) -> Result<(), OutOfRange> {
         c.field("uav.tx_interval_ms", u.tx_interval_ms as f64, INTERVAL_MS);
         c.field("uav.validity_s", u.validity_s, VALIDITY);
         c.field("uav.noise_m", u.noise_m, NOISE);
+        c.field(
+            "uav.camera_fov_deg",
+            u.camera_fov_deg,
+            Range::above(0.0, 170.0),
+        );
+        c.field(
+            "uav.camera_position_error_m",
+            u.camera_position_error_m,
+            NOISE,
+        );
+        c.field(
+            "uav.camera_speed_error_mps",
+            u.camera_speed_error_mps,
+            Range::closed(0.0, 50.0),
+        );
+        c.field(
+            "uav.queue_speed_threshold_mps",
+            u.queue_speed_threshold_mps,
+            Range::above(0.0, 100.0),
+        );
     }
     if let Some(t) = &s.traffic {
         if let Some(lanes) = t.lanes {

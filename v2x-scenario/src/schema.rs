@@ -359,6 +359,89 @@ pub struct Uav {
         skip_serializing_if = "Sends::is_uav_default"
     )]
     pub messages: Sends,
+    /// How it knows the queue: `"scripted"` (the `[queue]`, default) or
+    /// `"camera"`: the vehicles SUMO has within its camera's footprint
+    /// (needs `[traffic] engine = "sumo"`), each with a position and speed
+    /// error, into a queue detector; it then flies to hover over the back
+    /// of queue it detects.
+    #[serde(default, skip_serializing_if = "UavDetection::is_scripted")]
+    pub detection: UavDetection,
+    /// The camera's field of view along the road (degrees, looking
+    /// straight down): the footprint is `2 altitude tan(fov / 2)` long.
+    #[serde(
+        default = "default_camera_fov",
+        skip_serializing_if = "is_default_camera_fov"
+    )]
+    pub camera_fov_deg: f64,
+    /// Standard deviation of the camera's along-road position of a vehicle (m).
+    #[serde(
+        default = "default_camera_position_error",
+        skip_serializing_if = "is_default_camera_position_error"
+    )]
+    pub camera_position_error_m: f64,
+    /// Standard deviation of the camera's speed of a vehicle (m/s).
+    #[serde(
+        default = "default_camera_speed_error",
+        skip_serializing_if = "is_default_camera_speed_error"
+    )]
+    pub camera_speed_error_mps: f64,
+    /// Speed below which the camera's detector counts a vehicle queued (m/s).
+    #[serde(
+        default = "default_queue_speed_threshold",
+        skip_serializing_if = "is_default_queue_speed_threshold"
+    )]
+    pub queue_speed_threshold_mps: f64,
+}
+
+/// How the UAV-borne OBU knows the queue.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum UavDetection {
+    /// The scenario's `[queue]`.
+    #[default]
+    Scripted,
+    /// SUMO's vehicles within its camera footprint.
+    Camera,
+}
+
+impl UavDetection {
+    /// Whether it reports the scripted `[queue]`.
+    pub fn is_scripted(&self) -> bool {
+        *self == UavDetection::Scripted
+    }
+}
+
+/// A camera of 84 degrees (a common UAV camera's horizontal field of
+/// view): 180 m of road at 100 m altitude.
+fn default_camera_fov() -> f64 {
+    84.0
+}
+
+fn is_default_camera_fov(v: &f64) -> bool {
+    *v == default_camera_fov()
+}
+
+fn default_camera_position_error() -> f64 {
+    1.0
+}
+
+fn is_default_camera_position_error(v: &f64) -> bool {
+    *v == default_camera_position_error()
+}
+
+fn default_camera_speed_error() -> f64 {
+    0.5
+}
+
+fn is_default_camera_speed_error(v: &f64) -> bool {
+    *v == default_camera_speed_error()
+}
+
+impl Uav {
+    /// Half the camera footprint's length along the road (m).
+    pub fn camera_half_footprint_m(&self) -> f64 {
+        self.altitude_m * (self.camera_fov_deg.to_radians() / 2.0).tan()
+    }
 }
 
 fn default_altitude() -> f64 {

@@ -56,6 +56,11 @@ pub enum ScenarioError {
          engine = \"sumo\" and traffic.loops_m"
     )]
     LoopsDetection(u32),
+    /// `[uav] detection = "camera"` without SUMO's vehicles to see.
+    #[error(
+        "uav {0}: detection = \"camera\" sees SUMO's vehicles: it needs [traffic] engine = \"sumo\""
+    )]
+    CameraDetection(u32),
     /// A value that must be a finite number >= 0.
     #[error("{key} must be a non-negative number, got {value}")]
     NotNonNegative {
@@ -270,6 +275,15 @@ impl Scenario {
                     key: "rsu.queue_speed_threshold_mps",
                     value: v,
                 });
+            }
+        }
+        if let Some(u) = &self.uav {
+            let sumo = self
+                .traffic
+                .as_ref()
+                .is_some_and(|t| t.engine == crate::TrafficEngine::Sumo);
+            if u.detection == crate::UavDetection::Camera && !sumo {
+                return Err(ScenarioError::CameraDetection(u.id));
             }
         }
         let mut seen = std::collections::BTreeSet::new();
@@ -518,6 +532,34 @@ position_m = 1000.0
             with("queue_speed_threshold_mps = 0.0\n"),
             Err(ScenarioError::NotPositive { .. })
         ));
+    }
+
+    #[test]
+    fn uav_camera_detection_key() {
+        let with =
+            |extra: &str| Scenario::from_toml_str(&format!("{MIN}[uav]\nid = 2\n{extra}"), &[]);
+        let s = with("").unwrap();
+        let u = s.uav.unwrap();
+        assert!(u.detection.is_scripted());
+        // 84 degrees at 100 m: 2 x 100 x tan(42 deg) = 180.08 m.
+        assert!((2.0 * u.camera_half_footprint_m() - 180.08).abs() < 0.01);
+        // A camera sees SUMO's vehicles: none without SUMO.
+        assert!(matches!(
+            with("detection = \"camera\"\n"),
+            Err(ScenarioError::CameraDetection(2))
+        ));
+        let sumo = "detection = \"camera\"\ncamera_fov_deg = 60.0\n[traffic]\nengine = \"sumo\"\n";
+        let u = with(sumo).unwrap().uav.unwrap();
+        assert_eq!(u.detection, crate::UavDetection::Camera);
+        assert_eq!(u.camera_fov_deg, 60.0);
+        for bad in [
+            "camera_fov_deg = 0.0\n",
+            "camera_fov_deg = 180.0\n",
+            "camera_speed_error_mps = -1.0\n",
+        ] {
+            let err = with(bad).unwrap_err().to_string();
+            assert!(err.contains("uav.camera_"), "{bad}: {err}");
+        }
     }
 
     #[test]

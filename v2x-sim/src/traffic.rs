@@ -71,6 +71,61 @@ pub struct TrafficReport {
     pub hard_brake_events: u64,
     /// Fuel over all vehicles (l).
     pub fuel_l: f64,
+    /// The UAV's camera detection (`[uav] detection = "camera"`), scored
+    /// like the RSU's.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub uav_detection: Option<UavDetectionReport>,
+}
+
+/// `metrics.json` `traffic.uav_detection`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct UavDetectionReport {
+    /// The UAV's id.
+    pub uav: u32,
+    /// Its camera footprint along the road (m).
+    pub footprint_m: f64,
+    /// Median |detected BOQ − SUMO's BOQ| (m).
+    pub boq_error_m_p50: Option<f64>,
+    /// Its 95th percentile (m).
+    pub boq_error_m_p95: Option<f64>,
+    /// Steps scored.
+    pub boq_error_samples: u64,
+    /// Steps where SUMO had a queue and the UAV reported none.
+    pub boq_missed_steps: u64,
+    /// Steps where the UAV reported a queue and SUMO had none.
+    pub boq_false_steps: u64,
+}
+
+/// A detector's back of queue against SUMO's, step by step.
+#[derive(Debug, Clone, Default)]
+struct Score {
+    errors: Vec<f64>,
+    missed: u64,
+    false_steps: u64,
+}
+
+impl Score {
+    /// One step: `detected` is the last report (time, BOQ), counted when at
+    /// most 0.5 s old; `truth` SUMO's BOQ.
+    fn step(&mut self, t_s: f64, detected: Option<(f64, f64)>, truth: Option<f64>) {
+        let detected = detected.filter(|(td, _)| t_s - td <= 0.5).map(|d| d.1);
+        match (detected, truth) {
+            (Some(d), Some(s)) => self.errors.push((d - s).abs()),
+            (None, Some(_)) => self.missed += 1,
+            (Some(_), None) => self.false_steps += 1,
+            (None, None) => {}
+        }
+    }
+
+    /// The p50 and p95 of the errors.
+    fn quantiles(&self) -> (Option<f64>, Option<f64>) {
+        let mut e = self.errors.clone();
+        e.sort_by(f64::total_cmp);
+        let q = |p: f64| -> Option<f64> {
+            (!e.is_empty()).then(|| e[((e.len() - 1) as f64 * p).round() as usize])
+        };
+        (q(0.5), q(0.95))
+    }
 }
 
 #[derive(Debug, Default, Clone, Copy)]
@@ -113,9 +168,9 @@ pub struct TrafficMeter {
     free_flow_s: f64,
     dt_s: f64,
     seen: BTreeMap<String, Seen>,
-    errors: Vec<f64>,
-    missed: u64,
-    false_steps: u64,
+    rsu: Score,
+    /// The UAV's id, camera footprint (m) and score.
+    uav: Option<(u32, f64, Score)>,
     final_boq: Option<f64>,
     reached_s: Option<f64>,
     crossings: Vec<f64>,
@@ -149,9 +204,11 @@ impl TrafficMeter {
             free_flow_s: (to_m - from_m) / scenario.road.speed_limit_mps.max(0.1),
             dt_s: scenario.run.dt_s,
             seen: BTreeMap::new(),
-            errors: Vec::new(),
-            missed: 0,
-            false_steps: 0,
+            rsu: Score::default(),
+            uav: scenario
+                .uav
+                .filter(|u| u.detection == v2x_scenario::UavDetection::Camera)
+                .map(|u| (u.id, 2.0 * u.camera_half_footprint_m(), Score::default())),
             final_boq: None,
             reached_s: None,
             crossings: Vec::new(),
@@ -162,13 +219,15 @@ impl TrafficMeter {
         }
     }
 
-    /// One SUMO step at `t_s`: every vehicle on the road, and the detecting
-    /// RSU's last reported back of queue (with its time).
+    /// One SUMO step at `t_s`: every vehicle on the road, and the last
+    /// back of queue (with its time) the detecting RSU and the UAV's camera
+    /// reported.
     pub fn step<'a>(
         &mut self,
         t_s: f64,
         vehicles: impl Iterator<Item = &'a VehicleState>,
         detected: Option<(f64, f64)>,
+        camera_detected: Option<(f64, f64)>,
     ) {
         let vehicles: Vec<&VehicleState> = vehicles.collect();
         let mut present = BTreeSet::new();
@@ -239,23 +298,16 @@ impl TrafficMeter {
             }
         }
         if self.detecting_rsu.is_some() {
-            let detected = detected.filter(|(td, _)| t_s - td <= 0.5).map(|d| d.1);
-            match (detected, truth) {
-                (Some(d), Some(s)) => self.errors.push((d - s).abs()),
-                (None, Some(_)) => self.missed += 1,
-                (Some(_), None) => self.false_steps += 1,
-                (None, None) => {}
-            }
+            self.rsu.step(t_s, detected, truth);
+        }
+        if let Some((_, _, score)) = &mut self.uav {
+            score.step(t_s, camera_detected, truth);
         }
     }
 
     /// The report.
     pub fn report(&self) -> TrafficReport {
-        let mut e = self.errors.clone();
-        e.sort_by(f64::total_cmp);
-        let q = |p: f64| -> Option<f64> {
-            (!e.is_empty()).then(|| e[((e.len() - 1) as f64 * p).round() as usize])
-        };
+        let (p50, p95) = self.rsu.quantiles();
         let throughput = match (self.crossings.first(), self.crossings.last()) {
             (Some(a), Some(b)) if b > a => {
                 Some((self.crossings.len() - 1) as f64 * 3600.0 / (b - a))
@@ -265,11 +317,11 @@ impl TrafficMeter {
         TrafficReport {
             queue_speed_threshold_mps: self.params.speed_threshold_mps,
             detecting_rsu: self.detecting_rsu,
-            boq_error_m_p50: q(0.5),
-            boq_error_m_p95: q(0.95),
-            boq_error_samples: e.len() as u64,
-            boq_missed_steps: self.missed,
-            boq_false_steps: self.false_steps,
+            boq_error_m_p50: p50,
+            boq_error_m_p95: p95,
+            boq_error_samples: self.rsu.errors.len() as u64,
+            boq_missed_steps: self.rsu.missed,
+            boq_false_steps: self.rsu.false_steps,
             boq_final_m: self.final_boq,
             boq_reference_m: self.reference_m,
             boq_reached_reference_s: self.reached_s,
@@ -283,6 +335,18 @@ impl TrafficMeter {
             upstream_speed_std_mps: self.upstream.std(),
             hard_brake_events: self.hard,
             fuel_l: self.fuel_l,
+            uav_detection: self.uav.as_ref().map(|(uav, footprint_m, score)| {
+                let (p50, p95) = score.quantiles();
+                UavDetectionReport {
+                    uav: *uav,
+                    footprint_m: *footprint_m,
+                    boq_error_m_p50: p50,
+                    boq_error_m_p95: p95,
+                    boq_error_samples: score.errors.len() as u64,
+                    boq_missed_steps: score.missed,
+                    boq_false_steps: score.false_steps,
+                }
+            }),
         }
     }
 }

@@ -91,6 +91,20 @@ struct SumoCars {
     loops: Vec<crate::traffic::LoopMeter>,
 }
 
+/// A number for SUMO's vehicle `id` (`f.<n>`: n), for a detector's table;
+/// another id's FNV-1a hash, below the induction loops' ids.
+fn sumo_number(id: &str) -> u32 {
+    match id.rsplit_once('.').and_then(|(_, n)| n.parse::<u32>().ok()) {
+        Some(n) => n,
+        None => {
+            let h = id.bytes().fold(0x811c_9dc5u32, |h, b| {
+                (h ^ u32::from(b)).wrapping_mul(0x0100_0193)
+            });
+            h % (u32::MAX / 2)
+        }
+    }
+}
+
 /// Puts a background car on the medium: as a receiver, or as a node that
 /// only transmits (`traffic.receive = "none"`).
 fn add_car(medium: &mut Medium, car: &BackgroundVehicle, listens: bool) -> Result<(), MediumError> {
@@ -481,11 +495,21 @@ impl World {
     /// into the world: new connected ones join the medium, the others move,
     /// those gone are parked.
     fn step_sumo(&mut self, now: Instant) -> Result<(), WorldError> {
-        // The detecting RSU's last report, before SUMO moves on.
+        // The detecting RSU's last report, and the UAV camera's, before SUMO
+        // moves on.
+        let last_back = |s: &SenderNode| s.detector().map(|d| d.last().map(|(t, q)| (t, q.back_m)));
         let detected = self.nodes.iter().find_map(|n| match n {
-            AnyNode::Sender(s) => s.detector().map(|d| d.last().map(|(t, q)| (t, q.back_m))),
+            AnyNode::Sender(s) if s.camera().is_none() => last_back(s),
             _ => None,
         });
+        let camera_detected = self
+            .nodes
+            .iter()
+            .find_map(|n| match n {
+                AnyNode::Sender(s) if s.camera().is_some() => last_back(s),
+                _ => None,
+            })
+            .flatten();
         let Some(s) = self.sumo.as_mut() else {
             return Ok(());
         };
@@ -524,7 +548,22 @@ impl World {
                 }
             }
         }
-        s.meter.step(t_s, s.sumo.vehicles(), detected.flatten());
+        // A UAV's camera sees every vehicle within its footprint, connected
+        // or not.
+        for n in &mut self.nodes {
+            if let AnyNode::Sender(x) = n {
+                if x.camera().is_some() {
+                    x.observe_camera(
+                        t_s,
+                        s.sumo
+                            .vehicles()
+                            .map(|v| (sumo_number(&v.id), v.along_m, v.speed_mps)),
+                    );
+                }
+            }
+        }
+        s.meter
+            .step(t_s, s.sumo.vehicles(), detected.flatten(), camera_detected);
         s.next = s.next + s.dt;
         s.summary.steps += 1;
         s.summary.max_on_road = s.summary.max_on_road.max(s.sumo.vehicle_count());

@@ -165,3 +165,71 @@ fn scripted_scenarios_have_no_traffic_section() {
     assert!(!json.contains("\"traffic\""), "{json}");
     assert!(json.contains("\"messages\""));
 }
+
+/// A UAV with a camera (`[uav] detection = "camera"`, 100 m up, 84°: 180 m
+/// of road) and no connected vehicle: it sees every vehicle in its
+/// footprint with 1 m and 0.5 m/s of error and detects the back of the
+/// queue there. Started over 1300 m, where the queue (below 10 m/s) first
+/// appears about 100 s in, upstream of the 1800 m drop, it flies (15 m/s)
+/// to hover over the back it detects, and so keeps it in view as the queue
+/// grows upstream, and back to its station when it sees none; one that
+/// cannot fly loses it.
+#[test]
+#[ignore = "run in release by .ci/run with the tests above"]
+fn uav_camera_follows_the_back_of_sumo_queue() {
+    require_sumo();
+    let run = |speed: f64| {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/sumo.toml");
+        let text = std::fs::read_to_string(path).unwrap()
+            + "\n[uav]\nid = 2\nstart_m = 1300.0\ndetection = \"camera\"\n";
+        let sets: Vec<String> = [
+            "security.mode=\"unsecured\"".to_string(),
+            "traffic.penetration=0".to_string(),
+            "run.duration_s=180".to_string(),
+            "ego.start_m=-3000".to_string(),
+            format!("uav.speed_mps={speed}"),
+        ]
+        .to_vec();
+        let sc = Scenario::from_toml_str(&text, &sets).unwrap();
+        let report = run_profile(&sc, Profile::SingleSigmoid, false)
+            .unwrap()
+            .report();
+        let traffic = report.traffic.clone().unwrap();
+        let senders = report.senders.clone().unwrap();
+        let uav = senders.into_iter().find(|s| s.id == 2).unwrap();
+        println!(
+            "UAV at {speed} m/s: {}\n{uav:?}",
+            serde_json::to_string_pretty(&traffic).unwrap()
+        );
+        (traffic, uav)
+    };
+    let (traffic, sender) = run(15.0);
+    let uav = traffic
+        .uav_detection
+        .clone()
+        .expect("the UAV's camera is scored");
+    assert_eq!(uav.uav, 2);
+    assert!((uav.footprint_m - 180.1).abs() < 0.1, "{uav:?}");
+    assert!(uav.boq_error_samples > 300, "{uav:?}");
+    // It misses the queues that form out of its view (downstream, near
+    // the drop) until they grow into it: fewer steps than it scores.
+    assert!(uav.boq_missed_steps < uav.boq_error_samples, "{uav:?}");
+    let p50 = uav.boq_error_m_p50.unwrap();
+    assert!(p50 < 50.0, "{uav:?}");
+    assert!(uav.boq_error_m_p95.unwrap() >= p50);
+    // SUMO's queue reached its station.
+    assert!(traffic.boq_reached_reference_s.is_some(), "{traffic:?}");
+    // One QueueWarning per 100 ms while it detects a queue.
+    assert!(sender.stats.queue_warnings_sent >= uav.boq_error_samples / 2);
+    // The RSU is scripted here: no RSU detection is scored.
+    assert_eq!(traffic.detecting_rsu, None);
+    // Hovering where it started, it loses the queue once it has grown out
+    // of view: fewer steps scored, more missed.
+    let (still, _) = run(0.0);
+    let still = still.uav_detection.unwrap();
+    assert!(
+        still.boq_error_samples < uav.boq_error_samples
+            && still.boq_missed_steps > uav.boq_missed_steps,
+        "{still:?} vs {uav:?}"
+    );
+}
