@@ -396,6 +396,14 @@ fn three_processes_on_the_channel_model_share_one_channel() {
                 "{:#}",
                 m["link"]
             );
+            // Its channel busy ratio, measured from what it heard and sent
+            // (its own BSMs alone are busy 0.2 % of the time; the RSU's and
+            // the UAV's frames add some): above 0, far below saturation.
+            let windows = access["busy_windows"].as_u64().unwrap();
+            let busy = access["busy_us"].as_u64().unwrap() as f64 / (windows as f64 * 1e5);
+            println!("agent's channel busy ratio {busy:.4} over {windows} windows");
+            assert!(windows > 50, "{access:#}");
+            assert!(busy > 0.001 && busy < 0.2, "{access:#}");
             // Nothing lost but to the channel and the radio (range, fading).
             let dropped = m["link"]["dropped"].as_object().unwrap();
             for reason in dropped.keys() {

@@ -295,15 +295,6 @@ impl ObuNode {
         self.cc.is_some()
     }
 
-    /// The channel busy ratio its radio measured (`windows` 100 ms windows
-    /// closed so far, their ratios summing to `busy_sum`), for its
-    /// congestion control; ignored without one.
-    pub fn channel_busy(&mut self, windows: u64, busy_sum: f64) {
-        if let Some(cc) = &mut self.cc {
-            cc.channel_busy(windows, busy_sum);
-        }
-    }
-
     /// Builds the BSM of `now`; returns the congestion control's
     /// inter-transmit time, if it runs one.
     fn send_bsm(&mut self, now: Instant) -> Option<Duration> {
@@ -361,6 +352,15 @@ impl ObuNode {
 }
 
 impl Node for ObuNode {
+    /// The channel busy ratio its radio measured (`windows` 100 ms windows
+    /// closed so far, their ratios summing to `busy_sum`), for its
+    /// congestion control; ignored without one.
+    fn channel_busy(&mut self, windows: u64, busy_sum: f64) {
+        if let Some(cc) = &mut self.cc {
+            cc.channel_busy(windows, busy_sum);
+        }
+    }
+
     fn id(&self) -> NodeId {
         self.p.id
     }

@@ -198,6 +198,11 @@ pub async fn drive_with_input<N: Node, W: Write>(
             drift_us = drift;
         }
         if let Some(due) = node.poll_timeout().filter(|t| *t <= now) {
+            // On the channel model, what its radio measured, before it
+            // decides what and how to send.
+            if let Some((windows, busy_sum)) = transport.channel_busy(now) {
+                node.channel_busy(windows, busy_sum);
+            }
             ticks.record(
                 now.saturating_since(due)
                     .div_f64(clock.scale.max(f64::MIN_POSITIVE)),

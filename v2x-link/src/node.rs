@@ -114,4 +114,11 @@ pub trait Node {
 
     /// Advances the node's timers to `now`.
     fn handle_timeout(&mut self, now: Instant);
+
+    /// The channel busy ratio its radio measured (`windows` 100 ms windows
+    /// closed so far, their ratios summing to `busy_sum`), for a node that
+    /// runs congestion control; the default ignores it.
+    fn channel_busy(&mut self, windows: u64, busy_sum: f64) {
+        let _ = (windows, busy_sum);
+    }
 }

@@ -257,6 +257,12 @@ pub struct AccessCounters {
     /// Frames dropped because [`MAC_QUEUE`] were already waiting for the
     /// medium.
     pub queue_full: u64,
+    /// 100 ms windows of its channel busy ratio measured
+    /// ([`air::Air::busy_windows`], as the node's loop asks for it).
+    pub busy_windows: u64,
+    /// Their busy time (µs): the mean busy ratio is this over
+    /// `busy_windows` x 100,000.
+    pub busy_us: u64,
 }
 
 /// Frames a node's channel access holds at most (its EDCA queue); more are
@@ -291,7 +297,10 @@ impl Access {
     fn counters_of(air: &SharedAir, queue_full: &std::sync::atomic::AtomicU64) -> AccessCounters {
         let a = air.lock();
         let (frames, sum, max) = a.access_totals();
+        let (busy_windows, busy_us) = a.busy_measured();
         AccessCounters {
+            busy_windows,
+            busy_us,
             frames,
             delay_us_sum: sum,
             delay_us_max: max,
@@ -835,6 +844,16 @@ impl UdpTransport {
                 "the channel access task has stopped",
             )),
         }
+    }
+
+    /// With `model = "channel"`: this node's channel busy ratio at `now`
+    /// over the 100 ms windows closed so far, as windows and the sum of
+    /// their ratios ([`air::Air::busy_windows`]), for its congestion
+    /// control.
+    pub fn channel_busy(&self, now: Instant) -> Option<(u64, f64)> {
+        self.access
+            .as_ref()
+            .map(|a| a.air.lock().busy_windows(now.micros()))
     }
 
     /// The next delivered frame (`None` once the receive loop has stopped

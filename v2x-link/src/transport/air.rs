@@ -35,7 +35,10 @@ use std::ops::Bound;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::channel::{airtime_us, capture_db, min_sinr, mw, Edca, PREAMBLE_DETECT_SNR_DB, SLOT_US};
+use crate::channel::{
+    airtime_us, capture_db, min_sinr, mw, BusyWindows, Edca, CBR_WINDOW_US, PREAMBLE_DETECT_SNR_DB,
+    SLOT_US,
+};
 use crate::config::LinkConfig;
 use crate::model::LossReason;
 use crate::types::NodeId;
@@ -47,6 +50,11 @@ pub const MAX_HEARD: usize = 16_384;
 /// Frames whose end lies longer ago than this (µs) are forgotten: longer
 /// than any latency a delivery can be held for in practice.
 pub const HEARD_FOR_US: u64 = 2_000_000;
+
+/// The busy ratio is measured up to this long (µs) before the time it is
+/// asked for: the frames that started by then have arrived (a datagram is
+/// sent when its frame goes on air and crosses the loopback in tens of µs).
+pub const BUSY_SETTLE_US: u64 = 5_000;
 
 #[derive(Debug, Clone, Copy)]
 struct Heard {
@@ -95,6 +103,9 @@ pub struct Air {
     evicted: u64,
     /// Access delays (µs) of the frames sent: count, sum, max.
     accesses: (u64, u64, u64),
+    /// Its channel busy ratio in 100 ms windows, from the first time asked,
+    /// and how far (µs) it has been measured.
+    busy: Option<(BusyWindows, u64)>,
 }
 
 impl Air {
@@ -121,6 +132,7 @@ impl Air {
             rng,
             evicted: 0,
             accesses: (0, 0, 0),
+            busy: None,
         }
     }
 
@@ -295,6 +307,73 @@ impl Air {
         }
     }
 
+    /// This node's channel busy ratio at `now_us` over the 100 ms windows
+    /// closed so far (measured up to [`BUSY_SETTLE_US`] before): how many,
+    /// and the sum of their ratios, as the medium's
+    /// `channel_busy_windows` gives them (windows from the first call).
+    /// Busy: while it transmits, while a frame it hears is at or above the
+    /// CCA threshold, or while their summed power is at or above the energy
+    /// threshold. Time it was not asked about for longer than frames are
+    /// held ([`HEARD_FOR_US`]) counts idle.
+    pub fn busy_windows(&mut self, now_us: u64) -> (u64, f64) {
+        let upto = now_us.saturating_sub(BUSY_SETTLE_US);
+        let (mut windows, from) = self.busy.take().unwrap_or_else(|| {
+            let start = upto - upto % CBR_WINDOW_US;
+            (BusyWindows::new(start), start)
+        });
+        let from = from.max(upto.saturating_sub(HEARD_FOR_US));
+        if upto > from {
+            // Edges of the frames on air in [from, upto): (t, +1/-1, mW,
+            // at or above CCA, own).
+            let mut edges: Vec<(u64, i8, f64, bool)> = Vec::new();
+            for ((start, _), h) in self.around(from, upto) {
+                let sensed = h.mw >= self.cca_mw;
+                edges.push(((*start).max(from), 1, h.mw, sensed));
+                edges.push((h.end.min(upto), -1, h.mw, sensed));
+            }
+            for &(s0, e0) in &self.own {
+                if s0 < upto && e0 > from {
+                    edges.push((s0.max(from), 1, 0.0, true));
+                    edges.push((e0.min(upto), -1, 0.0, true));
+                }
+            }
+            edges.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.cmp(&b.1)));
+            let (mut sensed, mut energy) = (0i64, 0.0f64);
+            let mut busy_since: Option<u64> = None;
+            for (t, d, p, cca) in edges {
+                if cca {
+                    sensed += i64::from(d);
+                }
+                energy += f64::from(d) * p;
+                let busy = sensed > 0 || energy >= self.energy_mw * (1.0 - 1e-9);
+                match (busy, busy_since) {
+                    (true, None) => busy_since = Some(t),
+                    (false, Some(b)) => {
+                        windows.add_busy(b, t);
+                        busy_since = None;
+                    }
+                    _ => {}
+                }
+            }
+            if let Some(b) = busy_since {
+                windows.add_busy(b, upto);
+            }
+            windows.close_until(upto);
+        }
+        let (closed, mean, _) = windows.summary();
+        self.busy = Some((windows, upto.max(from)));
+        (closed, mean * closed as f64)
+    }
+
+    /// What [`Air::busy_windows`] last measured: windows closed and their
+    /// busy time (µs).
+    pub fn busy_measured(&self) -> (u64, u64) {
+        self.busy.as_ref().map_or((0, 0), |(w, _)| {
+            let (n, mean, _) = w.summary();
+            (n, (mean * (n * CBR_WINDOW_US) as f64).round() as u64)
+        })
+    }
+
     /// Frames forgotten early because [`MAX_HEARD`] were held.
     pub fn evicted(&self) -> u64 {
         self.evicted
@@ -400,6 +479,36 @@ mod tests {
             "{next}"
         );
         assert_eq!(air.access(9_232 + aifs), 9_232 + aifs);
+    }
+
+    #[test]
+    fn busy_ratio_counts_sensed_frames_and_its_own_once() {
+        let mut air = Air::new(&cfg(), 1, NodeId(9));
+        // Windows from the first call: [0, 100 ms), ...
+        assert_eq!(air.busy_windows(BUSY_SETTLE_US), (0, 0.0));
+        // Sensed (-70 dBm >= CCA): 232 µs.
+        air.heard(10_000, 100, -70.0, true);
+        // Below CCA and far below the energy threshold: idle.
+        air.heard(20_000, 100, -95.0, true);
+        // Its own: 500 µs.
+        air.transmitted(30_000, 30_000, 30_500);
+        // Two overlapping: their union, 332 µs.
+        air.heard(40_000, 100, -70.0, true);
+        air.heard(40_100, 100, -72.0, true);
+        // In the next window, beyond what is measured yet.
+        air.heard(150_000, 100, -70.0, true);
+        let (n, sum) = air.busy_windows(100_000 + BUSY_SETTLE_US);
+        assert_eq!(n, 1);
+        assert!((sum - (232.0 + 500.0 + 332.0) / 1e5).abs() < 1e-12, "{sum}");
+        assert_eq!(air.busy_measured(), (1, 1_064));
+        // Asked again later: the second window has the last frame.
+        let (n, sum) = air.busy_windows(200_000 + BUSY_SETTLE_US);
+        assert_eq!(n, 2);
+        assert!((sum - (1_064.0 + 232.0) / 1e5).abs() < 1e-12, "{sum}");
+        // Idle windows count 0.
+        let (n, sum2) = air.busy_windows(600_000 + BUSY_SETTLE_US);
+        assert_eq!(n, 6);
+        assert_eq!(sum2, sum);
     }
 
     #[test]
