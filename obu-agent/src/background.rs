@@ -39,6 +39,11 @@ pub struct BackgroundStats {
     /// `[congestion] algorithm = "j2945_1"`: what it did.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub congestion: Option<CongestionStats>,
+    /// Summed over the cars in process (`v2x-sim`'s world): the frames
+    /// decoded for them, once per transmission; the rest of `received`
+    /// took a decoding already made (absent elsewhere).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub decoded_once: Option<u64>,
 }
 
 impl BackgroundStats {
@@ -51,6 +56,9 @@ impl BackgroundStats {
         self.dropped.merge(&other.dropped);
         if let Some(o) = &other.congestion {
             self.congestion.get_or_insert_with(Default::default).add(o);
+        }
+        if let Some(n) = other.decoded_once {
+            *self.decoded_once.get_or_insert(0) += n;
         }
     }
 }
@@ -293,6 +301,52 @@ impl BackgroundVehicle {
     }
 }
 
+/// What a background car takes from a frame it receives: the kind of
+/// message, or why it was dropped. Every receiver of one transmission gets
+/// the same from the same octets, so a runner can decode it once and hand
+/// it to each ([`BackgroundVehicle::handle_heard`]; `v2x-sim`'s world does).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Heard {
+    /// A BasicSafetyMessage.
+    Bsm,
+    /// Any other message (the RSU's and the UAV's).
+    Other,
+    /// Not decoded, and why.
+    Dropped(wsm::DropReason),
+}
+
+impl Heard {
+    /// Decodes `wsm` (WSMP, 1609.2 framing, UPER).
+    pub fn of(wsm: &[u8]) -> Self {
+        match wsm::parse_wsm(wsm) {
+            Ok(r) => match r.message {
+                Message::BasicSafetyMessage(_) => Heard::Bsm,
+                _ => Heard::Other,
+            },
+            Err(reason) => Heard::Dropped(reason),
+        }
+    }
+}
+
+impl BackgroundVehicle {
+    /// A frame received at `now`, already decoded ([`Heard::of`]): what
+    /// [`Node::handle_receive`] does after decoding.
+    pub fn handle_heard(&mut self, now: Instant, rx: &RxInfo, heard: &Heard) {
+        self.stats.received += 1;
+        match heard {
+            Heard::Bsm => {
+                self.stats.bsm += 1;
+                if let Some(cc) = &mut self.cc {
+                    // The sender's position as its frame carried it.
+                    cc.heard(now, rx.sender, rx.position);
+                }
+            }
+            Heard::Other => self.stats.queue_messages += 1,
+            Heard::Dropped(reason) => self.stats.dropped.count(reason),
+        }
+    }
+}
+
 impl Node for BackgroundVehicle {
     fn id(&self) -> NodeId {
         self.id
@@ -304,20 +358,7 @@ impl Node for BackgroundVehicle {
     }
 
     fn handle_receive(&mut self, now: Instant, rx: &RxInfo, wsm: &[u8]) {
-        self.stats.received += 1;
-        match wsm::parse_wsm(wsm) {
-            Ok(r) => match r.message {
-                Message::BasicSafetyMessage(_) => {
-                    self.stats.bsm += 1;
-                    if let Some(cc) = &mut self.cc {
-                        // The sender's position as its frame carried it.
-                        cc.heard(now, rx.sender, rx.position);
-                    }
-                }
-                _ => self.stats.queue_messages += 1,
-            },
-            Err(reason) => self.stats.dropped.count(&reason),
-        }
+        self.handle_heard(now, rx, &Heard::of(wsm));
     }
 
     fn poll_transmit(&mut self, _now: Instant) -> Option<Transmit> {

@@ -21,7 +21,7 @@ use std::cmp::Reverse;
 use std::collections::{BTreeMap, BinaryHeap, HashMap};
 
 use dsh::{Metrics, Profile, Sample};
-use obu_agent::background::{BackgroundStats, BackgroundVehicle};
+use obu_agent::background::{BackgroundStats, BackgroundVehicle, Heard};
 use obu_agent::{MessageStats, ObuNode, ObuParams, EGO_ID};
 use rsu_emulator::{SenderNode, SenderParams};
 use v2x_link::medium::MediumError;
@@ -89,6 +89,36 @@ struct SumoCars {
     /// empty unless an RSU detects from loops (set once the nodes exist,
     /// [`SumoCars::meter_loops`]).
     loops: Vec<crate::traffic::LoopMeter>,
+}
+
+/// Frames decoded for background cars, by (sender, seq), each with its
+/// octets: every receiver of one transmission gets the decoding of the
+/// first (issue 17: decode each frame once per transmission, not once per
+/// receiver), and a frame whose octets differ (the same sender and seq
+/// reused, or a replay) is decoded again. Bounded: cleared at
+/// [`DecodeOnce::MAX`] entries (a frame's receivers all take it within its
+/// latency and jitter, far fewer frames than that).
+#[derive(Debug, Default)]
+struct DecodeOnce {
+    frames: HashMap<(NodeId, u32), (bytes::Bytes, Heard)>,
+    decoded: u64,
+}
+
+impl DecodeOnce {
+    const MAX: usize = 8192;
+
+    fn get(&mut self, info: &v2x_link::RxInfo, wsm: &bytes::Bytes) -> &Heard {
+        let key = (info.sender, info.seq);
+        let fresh = self.frames.get(&key).is_none_or(|(b, _)| b != wsm);
+        if fresh {
+            if self.frames.len() >= Self::MAX {
+                self.frames.clear();
+            }
+            self.decoded += 1;
+            self.frames.insert(key, (wsm.clone(), Heard::of(wsm)));
+        }
+        &self.frames[&key].1
+    }
 }
 
 /// A number for SUMO's vehicle `id` (`f.<n>`: n), for a detector's table;
@@ -245,6 +275,8 @@ pub fn virtual_epoch(scenario: &Scenario) -> Instant {
 pub struct World {
     epoch: Instant,
     medium: Medium,
+    /// Background cars' receptions decoded once per transmission.
+    decoded: DecodeOnce,
     nodes: Vec<AnyNode>,
     taps: Vec<Option<PcapTap<Vec<u8>>>>,
     index: HashMap<NodeId, usize>,
@@ -368,6 +400,7 @@ impl World {
         Ok(World {
             epoch,
             medium,
+            decoded: DecodeOnce::default(),
             nodes,
             taps,
             index,
@@ -434,7 +467,8 @@ impl World {
         self.now = now;
         while let Some(d) = self.medium.poll_delivery(now) {
             if let Some(&k) = self.traffic_index.get(&d.rx) {
-                self.traffic[k].handle_receive(now, &d.info, &d.wsm);
+                let heard = self.decoded.get(&d.info, &d.wsm);
+                self.traffic[k].handle_heard(now, &d.info, heard);
                 continue;
             }
             let i = self.index[&d.rx];
@@ -702,6 +736,7 @@ impl World {
             for car in &self.traffic {
                 total.add(&car.stats());
             }
+            total.decoded_once = Some(self.decoded.decoded);
             total
         });
         Emulation {
@@ -719,5 +754,43 @@ impl World {
             sumo,
             traffic_report,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn info(sender: u32, seq: u32) -> v2x_link::RxInfo {
+        let meta = v2x_link::TxMeta {
+            sender: NodeId(sender),
+            seq,
+            tx_time: Instant::from_micros(0),
+            position: GeoPos::new(40.0, -83.0),
+            tx_power_dbm: 20.0,
+            channel: 172,
+        };
+        v2x_link::RxInfo::new(&meta, Instant::from_micros(3_000), None)
+    }
+
+    #[test]
+    fn decode_once_shares_a_transmission_and_decodes_other_octets_again() {
+        let mut d = DecodeOnce::default();
+        let junk = bytes::Bytes::from_static(&[0xff, 0x00, 0x01]);
+        let heard = d.get(&info(1, 7), &junk).clone();
+        assert!(matches!(heard, Heard::Dropped(_)), "{heard:?}");
+        // The same frame at another receiver: no second decoding.
+        assert_eq!(d.get(&info(1, 7), &junk.clone()), &heard);
+        assert_eq!(d.decoded, 1);
+        // The same sender and seq with other octets (a replay, a reused
+        // seq): decoded again, and the entry replaced.
+        let other = bytes::Bytes::from_static(&[0x03, 0x80]);
+        d.get(&info(1, 7), &other);
+        assert_eq!(d.decoded, 2);
+        // Bounded.
+        for seq in 0..(DecodeOnce::MAX as u32 + 10) {
+            d.get(&info(2, seq), &junk);
+        }
+        assert!(d.frames.len() <= DecodeOnce::MAX);
     }
 }

@@ -87,6 +87,17 @@ fn background_cars_that_receive_nothing_change_nothing_for_the_ego() {
             "{model:?}"
         );
         assert_eq!(none_cars.received, 0, "{model:?}");
+        // Each transmission decoded once for all the cars that received
+        // it, and every reception counted by what it held.
+        let once = decode_cars.decoded_once.unwrap();
+        assert!(once <= dl["transmitted"].as_u64().unwrap(), "{model:?}");
+        assert!(once * 20 < decode_cars.received, "{model:?}: {once} decodings");
+        assert_eq!(
+            decode_cars.received,
+            decode_cars.bsm + decode_cars.queue_messages + decode_cars.dropped.total(),
+            "{model:?}"
+        );
+        assert!(decode_cars.bsm > 30 * 29 * 50, "{model:?}");
         if model.is_empty() {
             assert_eq!(decode_cars.received, dd - nd);
             // Unit-disk decides each pair alone: the ego, RSU and their
