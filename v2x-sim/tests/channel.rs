@@ -91,7 +91,10 @@ fn background_cars_that_receive_nothing_change_nothing_for_the_ego() {
         // it, and every reception counted by what it held.
         let once = decode_cars.decoded_once.unwrap();
         assert!(once <= dl["transmitted"].as_u64().unwrap(), "{model:?}");
-        assert!(once * 20 < decode_cars.received, "{model:?}: {once} decodings");
+        assert!(
+            once * 20 < decode_cars.received,
+            "{model:?}: {once} decodings"
+        );
         assert_eq!(
             decode_cars.received,
             decode_cars.bsm + decode_cars.queue_messages + decode_cars.dropped.total(),
