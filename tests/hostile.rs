@@ -357,7 +357,15 @@ fn obu_agent_under_a_flood_keeps_working() {
             p99 <= 20.0,
             "control tick lateness p99 {p99} ms wall\n{logs}"
         );
-        assert!(u(&rt["ticks"]) > 5_000, "{rt:#}");
+        assert!(u(&rt["ticks"]) > 0, "{rt:#}");
+        // The car was driven to the end: one trajectory row per 10 ms control
+        // step, 50 s or more of scenario. (The wake-ups counted in `ticks`
+        // are fewer when the loop fell behind: a late wake-up runs the steps
+        // it missed at once.)
+        let trajectory = std::fs::read_to_string(dir.path().join("obu/trajectory.csv"))
+            .expect("the agent's trajectory.csv");
+        let steps = trajectory.lines().count().saturating_sub(1);
+        assert!(steps > 5_000, "{steps} control steps, {rt:#}");
         // Memory bounded: 65,507-octet datagrams at full rate must not pile up.
         let rss = u(&rt["peak_rss_kib"]);
         assert!(rss > 0 && rss < 256 * 1024, "peak RSS {rss} KiB");
