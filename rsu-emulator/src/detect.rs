@@ -45,6 +45,12 @@ pub struct DetectorParams {
     pub max_vehicles: usize,
     /// Window of the growth estimate (s).
     pub growth_window_s: f64,
+    /// The growth is reported (not 0) once the queue's history spans this
+    /// much (s): over the first detections of a queue its back jumps by a
+    /// vehicle's length and gap from one 100 ms detection to the next, a
+    /// "growth" of tens or hundreds of m/s that receivers refuse as
+    /// implausible.
+    pub growth_min_span_s: f64,
 }
 
 impl Default for DetectorParams {
@@ -56,6 +62,7 @@ impl Default for DetectorParams {
             max_age_s: 1.0,
             max_vehicles: crate::MAX_TRACKED_VEHICLES,
             growth_window_s: 10.0,
+            growth_min_span_s: 2.0,
         }
     }
 }
@@ -231,7 +238,12 @@ impl QueueDetector {
         };
         self.stats.queues += 1;
         self.history.push_back((t_s, q.back_m));
-        q.growth_mps = -slope(&self.history);
+        let span = self.history.front().map_or(0.0, |(first, _)| t_s - first);
+        q.growth_mps = if span >= self.params.growth_min_span_s {
+            -slope(&self.history)
+        } else {
+            0.0
+        };
         self.last = Some((t_s, q));
         Some(q)
     }
@@ -343,15 +355,20 @@ mod tests {
         let mut d = detector();
         // The back moves upstream at 4 m/s: a vehicle joins every 0.5 s, 2 m upstream.
         let mut last = None;
+        let mut first_growth = [f64::NAN; 4];
         for k in 0..40u32 {
             let t = 0.5 * f64::from(k);
             for i in 0..=k + 2 {
                 d.observe(obs(i, 2000.0 - 2.0 * f64::from(i), 1.0, t));
             }
             last = d.detect(t);
+            if k < 4 {
+                first_growth[k as usize] = last.unwrap().growth_mps;
+            }
         }
         let q = last.expect("a queue");
         assert!((q.growth_mps - 4.0).abs() < 1e-6, "{q:?}");
+        assert_eq!(first_growth, [0.0; 4], "before 2 s of history");
         assert_eq!(q.back_m, 2000.0 - 2.0 * 41.0);
     }
 

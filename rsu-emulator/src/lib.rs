@@ -467,15 +467,18 @@ impl SenderNode {
     /// scripted truth's; `None` when its detector sees no queue.
     fn report_queue(&mut self, t: f64) -> Option<ReportedQueue> {
         match &mut self.detector {
-            // Clamped to what the messages carry (0.02 m/s units, growth within
-            // +-163.8 m/s); a detected queue is never faster than the threshold.
-            Some(d) => d.detect(t).map(|q| ReportedQueue {
-                back_m: q.back_m,
-                front_m: q.front_m,
-                speed_mps: q.speed_mps.clamp(0.0, 100.0),
-                growth_mps: q.growth_mps.clamp(-100.0, 100.0),
-                measured: true,
-            }),
+            // A detected queue is never faster than the threshold; its back
+            // moves no faster than the road's traffic (what receivers accept).
+            Some(d) => {
+                let v_lim = self.road.speed_limit_mps;
+                d.detect(t).map(|q| ReportedQueue {
+                    back_m: q.back_m,
+                    front_m: q.front_m,
+                    speed_mps: q.speed_mps.clamp(0.0, 100.0),
+                    growth_mps: q.growth_mps.clamp(-v_lim, v_lim),
+                    measured: true,
+                })
+            }
             None => {
                 let truth = self.truth;
                 let back = self.noisy(truth.back_at(t));
