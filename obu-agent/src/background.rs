@@ -2,7 +2,8 @@
 //! what it hears, as a sans-IO node ([`v2x_link::Node`]). The scenario's
 //! `[traffic]` table places a platoon of them on the road for load and scale
 //! runs (`scenarios/scale.toml`). They decode every datagram they receive, as
-//! a real OBU would, but run no DSH and no validation beyond decoding.
+//! a real OBU would, but validate nothing beyond decoding, and run no DSH
+//! unless equipped with it ([`BackgroundVehicle::with_dsh`]).
 //!
 //! A car can also be *driven* from outside (SUMO co-simulation, issue 18):
 //! the runner hands it its state after each traffic step
@@ -10,8 +11,10 @@
 //! when it leaves the road it is [parked](BackgroundVehicle::park) and sends
 //! nothing more.
 
+use std::sync::Arc;
 use std::time::Duration;
 
+use v2x_codec::domain::QueueWarning;
 use v2x_codec::Message;
 use v2x_link::security::{NodeSecurity, Outbound};
 use v2x_link::wsm::{self, DropCounts};
@@ -22,6 +25,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::congestion::{CongestionStats, J2945Params, J2945};
+use crate::validate::{check_header, queue_reports, MAX_FUTURE_S};
 
 /// What one background car, or all of them together, counted.
 #[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
@@ -39,6 +43,9 @@ pub struct BackgroundStats {
     /// `[congestion] algorithm = "j2945_1"`: what it did.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub congestion: Option<CongestionStats>,
+    /// DSH-equipped cars (`traffic.dsh_share`): what their DSH did.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub dsh: Option<DshStats>,
     /// Summed over the cars in process (`v2x-sim`'s world): the frames
     /// decoded for them, once per transmission; the rest of `received`
     /// took a decoding already made (absent elsewhere).
@@ -60,9 +67,77 @@ impl BackgroundStats {
         if let Some(n) = other.decoded_once {
             *self.decoded_once.get_or_insert(0) += n;
         }
+        if let Some(o) = &other.dsh {
+            self.dsh.get_or_insert_with(Default::default).add(o);
+        }
     }
 }
 
+/// What the DSH of DSH-equipped background cars did (summed over cars).
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
+pub struct DshStats {
+    /// DSH-equipped cars.
+    pub cars: u64,
+    /// Of those, cars whose DSH activated (eq. 1).
+    pub activated: u64,
+    /// Queue reports taken into their planners.
+    pub reports: u64,
+    /// Queue messages their checks refused, by reason (stale, from the
+    /// future, sender far away, off the road, implausible queue).
+    pub refused: DropCounts,
+    /// Speed commands handed to the traffic simulation (a new advisory
+    /// speed, or control handed back).
+    pub commands: u64,
+    /// Traffic steps a car spent under an advisory.
+    pub advised_steps: u64,
+    /// Traffic steps that found a car more than [`OVER_ADVISORY_MPS`] above
+    /// the advisory in force since the step before (the simulation did not
+    /// apply it, or not yet: it brakes at most at the vehicle's
+    /// deceleration).
+    pub over_advisory_steps: u64,
+}
+
+impl DshStats {
+    fn add(&mut self, o: &DshStats) {
+        self.cars += o.cars;
+        self.activated += o.activated;
+        self.reports += o.reports;
+        self.refused.merge(&o.refused);
+        self.commands += o.commands;
+        self.advised_steps += o.advised_steps;
+        self.over_advisory_steps += o.over_advisory_steps;
+    }
+}
+
+/// What a DSH-equipped car asks of the traffic simulation that drives it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum SpeedCommand {
+    /// Hold this speed (m/s): the advisory.
+    Set(f64),
+    /// No plan holds: back to the simulation's own driver model.
+    Release,
+}
+
+/// A car faster than the advisory in force by more than this (m/s) did not
+/// follow it ([`DshStats::over_advisory_steps`]).
+pub const OVER_ADVISORY_MPS: f64 = 1.0;
+
+/// Advisories closer than this (m/s) to the one in force are not sent
+/// again: TraCI round trips cost more than a centimetre per second.
+const COMMAND_RESOLUTION_MPS: f64 = 0.05;
+
+/// A background car's DSH (issue 18, `traffic.dsh_share`): the ego's
+/// planner, fed with the queue reports the car hears after the ego's
+/// header and road checks (not its signature verification: background
+/// cars verify nothing, nor its multi-source confirmation), whose advisory
+/// the runner applies ([`BackgroundVehicle::dsh_command`]).
+#[derive(Debug)]
+struct DshFollower {
+    planner: dsh::Planner,
+    /// The speed in force (`None`: the driver model drives).
+    in_force: Option<f64>,
+    stats: DshStats,
+}
 /// A background car.
 #[derive(Debug)]
 pub struct BackgroundVehicle {
@@ -91,6 +166,8 @@ pub struct BackgroundVehicle {
     cc: Option<J2945>,
     /// `traffic.tx_jitter_ms` (µs) and its draws, if not 0.
     jitter: Option<(u64, ChaCha8Rng)>,
+    /// DSH, for a DSH-equipped car.
+    dsh: Option<DshFollower>,
 }
 
 /// Where a parked car is put: this far past its last position, out of every
@@ -132,6 +209,95 @@ impl BackgroundVehicle {
                 rng.set_stream(u64::from(traffic.id_base + k));
                 ((traffic.tx_jitter_ms * 1e3).round() as u64, rng)
             }),
+            dsh: None,
+        }
+    }
+
+    /// Equips the car with DSH following `profile` with `params` under the
+    /// road's speed limit ([`Profile::None`](dsh::Profile::None) never
+    /// activates).
+    pub fn with_dsh(mut self, profile: dsh::Profile, params: dsh::DshParams) -> Self {
+        self.dsh = Some(DshFollower {
+            planner: dsh::Planner::new(profile, params, self.road.speed_limit_mps),
+            in_force: None,
+            stats: DshStats {
+                cars: 1,
+                ..DshStats::default()
+            },
+        });
+        self
+    }
+
+    /// Whether it runs DSH.
+    pub fn has_dsh(&self) -> bool {
+        self.dsh.is_some()
+    }
+
+    /// A DSH-equipped car's planner step at `now` from the state last set
+    /// ([`BackgroundVehicle::set_state`]): what the simulation that drives
+    /// it must change, if anything (`None` also without DSH, and once
+    /// parked).
+    pub fn dsh_command(&mut self, now: Instant) -> Option<SpeedCommand> {
+        let (d, v) = (self.along_m(now), self.speed_mps);
+        let now_s = now.saturating_since(self.epoch).as_secs_f64();
+        let parked = self.parked;
+        let f = self.dsh.as_mut().filter(|_| !parked)?;
+        if f.in_force
+            .is_some_and(|v_cmd| v > v_cmd + OVER_ADVISORY_MPS)
+        {
+            f.stats.over_advisory_steps += 1;
+        }
+        let guidance = f.planner.update(now_s, d, v);
+        match (guidance, f.in_force) {
+            (dsh::Guidance::Advisory { v_ref }, in_force) => {
+                f.stats.advised_steps += 1;
+                let v_ref = v_ref.max(0.0);
+                if in_force.is_some_and(|v| (v - v_ref).abs() < COMMAND_RESOLUTION_MPS) {
+                    return None;
+                }
+                f.in_force = Some(v_ref);
+                f.stats.commands += 1;
+                Some(SpeedCommand::Set(v_ref))
+            }
+            (dsh::Guidance::Driver, Some(_)) => {
+                f.in_force = None;
+                f.stats.commands += 1;
+                Some(SpeedCommand::Release)
+            }
+            (dsh::Guidance::Driver, None) => None,
+        }
+    }
+
+    /// A queue message heard at `now` from `sender`, into the planner after
+    /// the ego's header and road checks.
+    fn take_queue(&mut self, now: Instant, sender: u32, q: &QueueWarning) {
+        let here = self.position();
+        let now_s = now.saturating_since(self.epoch).as_secs_f64();
+        let epoch_ms = (self.epoch.micros() / 1000) as i64;
+        let road = &self.road;
+        let Some(f) = self.dsh.as_mut() else {
+            return;
+        };
+        let reports = check_header(now, &q.header, &here, MAX_FUTURE_S).and_then(|timed| {
+            // As the ego: never fresher than its arrival.
+            let generated_s = ((timed.generated_ms - epoch_ms) as f64 / 1000.0).min(now_s);
+            queue_reports(
+                road,
+                u64::from(sender),
+                sender,
+                generated_s,
+                f64::from(q.header.validity_s),
+                &q.queues,
+            )
+        });
+        match reports {
+            Ok(reports) => {
+                for r in reports {
+                    f.stats.reports += 1;
+                    f.planner.handle_report(r);
+                }
+            }
+            Err(reason) => f.stats.refused.count(&reason),
         }
     }
 
@@ -224,6 +390,10 @@ impl BackgroundVehicle {
     pub fn stats(&self) -> BackgroundStats {
         let mut s = self.stats.clone();
         s.congestion = self.cc.as_ref().map(|cc| cc.stats().clone());
+        s.dsh = self.dsh.as_ref().map(|f| DshStats {
+            activated: u64::from(f.planner.activation().is_some()),
+            ..f.stats.clone()
+        });
         s
     }
 
@@ -309,7 +479,10 @@ impl BackgroundVehicle {
 pub enum Heard {
     /// A BasicSafetyMessage.
     Bsm,
-    /// Any other message (the RSU's and the UAV's).
+    /// A queue report: a QueueWarning, or a TIM that is a queue advisory.
+    Queue(Arc<QueueWarning>),
+    /// Any other message (the RSU's and the UAV's SpeedHarmonization, a
+    /// TIM that is no queue advisory).
     Other,
     /// Not decoded, and why.
     Dropped(wsm::DropReason),
@@ -321,7 +494,11 @@ impl Heard {
         match wsm::parse_wsm(wsm) {
             Ok(r) => match r.message {
                 Message::BasicSafetyMessage(_) => Heard::Bsm,
-                _ => Heard::Other,
+                Message::QueueWarning(q) => Heard::Queue(Arc::new(q)),
+                Message::TravelerInformation(t) => t
+                    .queue_warning()
+                    .map_or(Heard::Other, |q| Heard::Queue(Arc::new(q))),
+                Message::SpeedHarmonization(_) => Heard::Other,
             },
             Err(reason) => Heard::Dropped(reason),
         }
@@ -340,6 +517,10 @@ impl BackgroundVehicle {
                     // The sender's position as its frame carried it.
                     cc.heard(now, rx.sender, rx.position);
                 }
+            }
+            Heard::Queue(q) => {
+                self.stats.queue_messages += 1;
+                self.take_queue(now, rx.sender.0, q);
             }
             Heard::Other => self.stats.queue_messages += 1,
             Heard::Dropped(reason) => self.stats.dropped.count(reason),

@@ -411,6 +411,23 @@ impl SumoTraffic {
             .map(|_| ())
     }
 
+    /// `vehicle.setSpeed` for each `(id, speed)` (-1: back to the
+    /// car-following model), all in one TraCI message: one round trip for
+    /// every car a step commands.
+    pub fn set_speeds<'a>(
+        &mut self,
+        commands: impl IntoIterator<Item = (&'a str, f64)>,
+    ) -> Result<(), SumoError> {
+        let requests: Vec<Request> = commands
+            .into_iter()
+            .map(|(id, v)| Request::set_speed(id, v))
+            .collect();
+        if requests.is_empty() {
+            return Ok(());
+        }
+        self.traci(|c| c.exchange(&requests)).map(|_| ())
+    }
+
     /// `vehicle.slowDown` over `duration_s`.
     pub fn slow_down(
         &mut self,

@@ -197,6 +197,9 @@ pub fn check(s: &Scenario) -> Result<(), OutOfRange> {
         if let Some(p) = t.penetration {
             c.field("traffic.penetration", p, Range::closed(0.0, 1.0));
         }
+        if let Some(p) = t.dsh_share {
+            c.field("traffic.dsh_share", p, Range::closed(0.0, 1.0));
+        }
         c.field(
             "traffic.tx_jitter_ms",
             t.tx_jitter_ms,

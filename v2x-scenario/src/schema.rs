@@ -519,6 +519,13 @@ pub struct Traffic {
     /// BSMs through the emulated link), [0, 1]; default 1.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub penetration: Option<f64>,
+    /// SUMO: the share of the connected vehicles that run DSH, [0, 1];
+    /// default 0. Each hears the RSU's and the UAV's queue messages, plans
+    /// with the ego's profile and parameters, and follows the advisory
+    /// through TraCI's `setSpeed` (back to SUMO's car-following when no
+    /// plan holds).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub dsh_share: Option<f64>,
     /// SUMO: the fixed upstream point of `metrics.json`'s `traffic` section
     /// (when SUMO's back of queue first reaches it); default 500 m upstream
     /// of the bottleneck (or of `to_m` without one).
@@ -621,6 +628,11 @@ impl Traffic {
         self.penetration.unwrap_or(1.0)
     }
 
+    /// The share of connected SUMO vehicles that run DSH (default 0).
+    pub fn dsh_share(&self) -> f64 {
+        self.dsh_share.unwrap_or(0.0)
+    }
+
     /// SUMO steps per scenario step (default 1).
     pub fn sumo_step_divisor(&self) -> u32 {
         self.sumo_step_divisor.unwrap_or(1)
@@ -647,6 +659,7 @@ impl Default for Traffic {
             sumo_step_divisor: None,
             loops_m: Vec::new(),
             penetration: None,
+            dsh_share: None,
             boq_reference_m: None,
         }
     }

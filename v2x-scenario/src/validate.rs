@@ -382,6 +382,7 @@ impl Scenario {
             ("sumo_step_divisor", t.sumo_step_divisor.is_some()),
             ("loops_m", !t.loops_m.is_empty()),
             ("penetration", t.penetration.is_some()),
+            ("dsh_share", t.dsh_share.is_some()),
             ("boq_reference_m", t.boq_reference_m.is_some()),
         ];
         if t.engine == TrafficEngine::Platoon {

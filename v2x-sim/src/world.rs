@@ -15,13 +15,18 @@
 //! connected vehicle (the `traffic.penetration` share, in order of
 //! appearance) is a driven [`BackgroundVehicle`] at SUMO's position and
 //! speed, broadcasting BSMs through the link like the platoon's cars; a
-//! vehicle that leaves SUMO's road is parked out of range.
+//! vehicle that leaves SUMO's road is parked out of range. The
+//! `traffic.dsh_share` of the connected ones run DSH on the queue messages
+//! they hear, with the ego's profile: after each SUMO step each plans from
+//! SUMO's state, and the advisory speeds that changed go to SUMO as
+//! `setSpeed` commands (-1, back to SUMO's car-following, when no plan
+//! holds), all in one TraCI message.
 
 use std::cmp::Reverse;
 use std::collections::{BTreeMap, BinaryHeap, HashMap};
 
 use dsh::{Metrics, Profile, Sample};
-use obu_agent::background::{BackgroundStats, BackgroundVehicle, Heard};
+use obu_agent::background::{BackgroundStats, BackgroundVehicle, Heard, SpeedCommand};
 use obu_agent::{MessageStats, ObuNode, ObuParams, EGO_ID};
 use rsu_emulator::{SenderNode, SenderParams};
 use v2x_link::medium::MediumError;
@@ -65,6 +70,8 @@ pub struct SumoSummary {
     pub vehicles: u64,
     /// Of those, connected (BSM-sending) ones.
     pub connected: u64,
+    /// Of the connected, DSH-equipped ones (`traffic.dsh_share`).
+    pub dsh: u64,
     /// Most vehicles on the road at once.
     pub max_on_road: usize,
 }
@@ -83,6 +90,13 @@ struct SumoCars {
     /// SUMO id -> index into `World::traffic`, or `None` for a vehicle that
     /// is not connected.
     by_id: HashMap<String, Option<usize>>,
+    /// `traffic.dsh_share`.
+    dsh_share: f64,
+    /// The profile DSH-equipped vehicles follow (the ego's).
+    profile: Profile,
+    /// The DSH-equipped vehicles on the road: SUMO id and index into
+    /// `World::traffic`, in order of appearance.
+    dsh_cars: Vec<(String, usize)>,
     summary: SumoSummary,
     meter: TrafficMeter,
     /// Per induction loop, its last [`crate::traffic::LoopMeter::WINDOW_S`];
@@ -146,7 +160,12 @@ fn add_car(medium: &mut Medium, car: &BackgroundVehicle, listens: bool) -> Resul
 }
 
 impl SumoCars {
-    fn start(scenario: &Scenario, keys: &Keys, epoch: Instant) -> Result<Option<Self>, WorldError> {
+    fn start(
+        scenario: &Scenario,
+        keys: &Keys,
+        profile: Profile,
+        epoch: Instant,
+    ) -> Result<Option<Self>, WorldError> {
         let Some(t) = scenario.traffic.as_ref() else {
             return Ok(None);
         };
@@ -178,6 +197,9 @@ impl SumoCars {
             dt,
             penetration: t.penetration(),
             by_id: HashMap::new(),
+            dsh_share: t.dsh_share(),
+            profile,
+            dsh_cars: Vec::new(),
             summary,
             meter,
             loops: Vec::new(),
@@ -384,7 +406,7 @@ impl World {
                 None
             });
         }
-        let mut sumo = SumoCars::start(scenario, keys, epoch)?;
+        let mut sumo = SumoCars::start(scenario, keys, profile, epoch)?;
         if let Some(s) = sumo.as_mut() {
             if nodes
                 .iter()
@@ -615,8 +637,11 @@ impl World {
                     let slot = connected.then(|| {
                         let k = s.summary.connected as u32;
                         s.summary.connected += 1;
+                        // The same exact share among the connected ones.
+                        let q = s.dsh_share;
+                        let dsh = ((f64::from(k) + 1.0) * q).floor() > (f64::from(k) * q).floor();
                         let id = NodeId(traffic_table.id_base.saturating_add(k));
-                        let car = BackgroundVehicle::driven(
+                        let mut car = BackgroundVehicle::driven(
                             &s.scenario,
                             &traffic_table,
                             id,
@@ -627,10 +652,17 @@ impl World {
                             v.accel_mps2,
                         )
                         .with_security(&s.keys.car(k));
+                        if dsh {
+                            car = car.with_dsh(s.profile, s.scenario.dsh.params());
+                        }
                         (car, self.traffic.len())
                     });
                     let slot = match slot {
                         Some((car, k)) => {
+                            if car.has_dsh() {
+                                s.dsh_cars.push((v.id.clone(), k));
+                                s.summary.dsh += 1;
+                            }
                             let listens = traffic_table.receive == TrafficReceive::Decode;
                             add_car(&mut self.medium, &car, listens)?;
                             self.traffic_index.insert(car.id(), k);
@@ -664,6 +696,21 @@ impl World {
                 self.medium.set_position(car.id(), car.position())?;
             }
         }
+        // DSH-equipped vehicles plan from SUMO's state of this step; their
+        // speed commands go to SUMO in one message before its next step.
+        let traffic = &mut self.traffic;
+        s.dsh_cars.retain(|(_, k)| !traffic[*k].is_parked());
+        let commands: Vec<(&str, f64)> = s
+            .dsh_cars
+            .iter()
+            .filter_map(|(id, k)| {
+                traffic[*k].dsh_command(now).map(|c| match c {
+                    SpeedCommand::Set(v) => (id.as_str(), v),
+                    SpeedCommand::Release => (id.as_str(), -1.0),
+                })
+            })
+            .collect();
+        s.sumo.set_speeds(commands)?;
         Ok(())
     }
 

@@ -233,3 +233,47 @@ fn uav_camera_follows_the_back_of_sumo_queue() {
         "{still:?} vs {uav:?}"
     );
 }
+
+/// `traffic.dsh_share`: half of SUMO's vehicles connected, all of those
+/// running DSH on the RSU's QueueWarnings (detected from their BSMs) and
+/// following its advisory through TraCI's setSpeed, against the same run
+/// without DSH.
+#[test]
+#[ignore = "run in release by .ci/run with the tests above"]
+fn dsh_equipped_sumo_vehicles_follow_the_advisory() {
+    require_sumo();
+    let detect = "rsu.0.detection=[\"bsm\"]";
+    let (plain, _, plain_json) = detecting_with(0.5, &[detect]);
+    let (dsh, _, json) = detecting_with(0.5, &[detect, "traffic.dsh_share=1"]);
+    assert!(plain_json["background"].get("dsh").is_none());
+    let stats = &json["background"]["dsh"];
+    println!("DSH vehicles: {stats:#}");
+    let n = |k: &str| {
+        stats[k]
+            .as_u64()
+            .unwrap_or_else(|| panic!("{k}: {stats:#}"))
+    };
+    // Every connected vehicle runs DSH; those that came within the
+    // activation range of the queue while it was reported activated, and
+    // SUMO was told their advisories (and later given control back).
+    assert!(n("cars") > 50, "{stats:#}");
+    assert!(n("activated") > n("cars") / 4, "{stats:#}");
+    assert!(n("activated") <= n("cars"));
+    assert!(n("reports") > n("activated"), "{stats:#}");
+    assert!(n("commands") > n("activated"), "{stats:#}");
+    assert!(n("advised_steps") > 10 * n("activated"), "{stats:#}");
+    // SUMO applied them: a step after an advisory the vehicle drives at it
+    // or below (behind a slower leader), not more than 1 m/s above, but
+    // for the first steps of a few (SUMO brakes at most at 4.5 m/s^2).
+    assert!(
+        n("over_advisory_steps") * 50 < n("advised_steps"),
+        "{stats:#}"
+    );
+    // And the traffic changed (what for is docs/experiments.md's question).
+    assert_ne!(dsh.fuel_l, plain.fuel_l);
+    assert_ne!(dsh.upstream_speed_std_mps, plain.upstream_speed_std_mps);
+    println!(
+        "hard braking with DSH {} without {}; fuel {:.2} l against {:.2} l",
+        dsh.hard_brake_events, plain.hard_brake_events, dsh.fuel_l, plain.fuel_l
+    );
+}
