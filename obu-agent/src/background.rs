@@ -130,7 +130,8 @@ const COMMAND_RESOLUTION_MPS: f64 = 0.05;
 /// planner, fed with the queue reports the car hears after the ego's
 /// header and road checks (not its signature verification: background
 /// cars verify nothing, nor its multi-source confirmation), whose advisory
-/// the runner applies ([`BackgroundVehicle::dsh_command`]).
+/// on the approach to the queue the runner applies
+/// ([`BackgroundVehicle::dsh_command`]).
 #[derive(Debug)]
 struct DshFollower {
     planner: dsh::Planner,
@@ -236,7 +237,9 @@ impl BackgroundVehicle {
     /// A DSH-equipped car's planner step at `now` from the state last set
     /// ([`BackgroundVehicle::set_state`]): what the simulation that drives
     /// it must change, if anything (`None` also without DSH, and once
-    /// parked).
+    /// parked). The advisory holds on the approach to the queue
+    /// ([`dsh::Phase::Approach`]); in the queue, after it, and without a
+    /// plan the simulation's driver model drives.
     pub fn dsh_command(&mut self, now: Instant) -> Option<SpeedCommand> {
         let (d, v) = (self.along_m(now), self.speed_mps);
         let now_s = now.saturating_since(self.epoch).as_secs_f64();
@@ -248,6 +251,16 @@ impl BackgroundVehicle {
             f.stats.over_advisory_steps += 1;
         }
         let guidance = f.planner.update(now_s, d, v);
+        // Only on the approach: in the queue and after it the vehicle drives
+        // as the traffic around it does. There the advisory is the queue's
+        // reported speed and then the recovery profile, and SUMO's setSpeed
+        // caps a vehicle at it even when the queue ahead discharges faster
+        // (with every vehicle capped through queue and recovery, the
+        // bottleneck passed 1293 veh/h instead of 2508).
+        let guidance = match f.planner.phase() {
+            dsh::Phase::Approach => guidance,
+            _ => dsh::Guidance::Driver,
+        };
         match (guidance, f.in_force) {
             (dsh::Guidance::Advisory { v_ref }, in_force) => {
                 f.stats.advised_steps += 1;

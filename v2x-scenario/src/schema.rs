@@ -545,6 +545,7 @@ pub enum TrafficReceive {
     /// delivers them nothing and they decode nothing. They still transmit
     /// and, on `link.model = "channel"`, still sense the channel (their
     /// carrier sense, collisions and channel busy ratio are unchanged).
+    /// SUMO vehicles that run DSH (`dsh_share`) still receive and decode.
     None,
 }
 

@@ -663,7 +663,9 @@ impl World {
                                 s.dsh_cars.push((v.id.clone(), k));
                                 s.summary.dsh += 1;
                             }
-                            let listens = traffic_table.receive == TrafficReceive::Decode;
+                            // A DSH-equipped car needs the queue messages.
+                            let listens =
+                                traffic_table.receive == TrafficReceive::Decode || car.has_dsh();
                             add_car(&mut self.medium, &car, listens)?;
                             self.traffic_index.insert(car.id(), k);
                             self.traffic_timers
