@@ -103,6 +103,24 @@ struct SumoCars {
     /// empty unless an RSU detects from loops (set once the nodes exist,
     /// [`SumoCars::meter_loops`]).
     loops: Vec<crate::traffic::LoopMeter>,
+    /// The senders that take part, as indices into `World::nodes` (set once
+    /// the nodes exist, [`SumoCars::find_detectors`]).
+    detectors: Detectors,
+}
+
+/// Which of the world's nodes detect SUMO's queue, by index into
+/// `World::nodes`.
+#[derive(Debug, Default)]
+struct Detectors {
+    /// The first sender that detects without a camera (the RSU scored in
+    /// `metrics.json`'s `traffic` section).
+    scored: Option<usize>,
+    /// The first with a camera (`traffic.uav_detection`).
+    camera: Option<usize>,
+    /// Every sender with a camera: each sees the vehicles in its footprint.
+    cameras: Vec<usize>,
+    /// Every sender that detects from induction loops.
+    loops: Vec<usize>,
 }
 
 /// Frames decoded for background cars, by (sender, seq), each with its
@@ -203,7 +221,30 @@ impl SumoCars {
             summary,
             meter,
             loops: Vec::new(),
+            detectors: Detectors::default(),
         }))
+    }
+
+    /// Finds the senders among `nodes` that detect the queue; meters the
+    /// induction loops when one reads them.
+    fn find_detectors(&mut self, nodes: &[AnyNode]) {
+        let mut d = Detectors::default();
+        for (i, n) in nodes.iter().enumerate() {
+            let AnyNode::Sender(x) = n else { continue };
+            if x.camera().is_some() {
+                d.camera.get_or_insert(i);
+                d.cameras.push(i);
+            } else if x.detector().is_some() {
+                d.scored.get_or_insert(i);
+            }
+            if x.detects_from_loops() {
+                d.loops.push(i);
+            }
+        }
+        if !d.loops.is_empty() {
+            self.meter_loops();
+        }
+        self.detectors = d;
     }
 
     /// Reads the induction loops from now on, one meter per loop over the
@@ -408,12 +449,7 @@ impl World {
         }
         let mut sumo = SumoCars::start(scenario, keys, profile, epoch)?;
         if let Some(s) = sumo.as_mut() {
-            if nodes
-                .iter()
-                .any(|n| matches!(n, AnyNode::Sender(x) if x.detects_from_loops()))
-            {
-                s.meter_loops();
-            }
+            s.find_detectors(&nodes);
         }
         let reach_m = RadioModel::new(&scenario.link, scenario.run.seed, EGO_ID, epoch)
             .map_err(MediumError::from)?
@@ -551,24 +587,20 @@ impl World {
     /// into the world: new connected ones join the medium, the others move,
     /// those gone are parked.
     fn step_sumo(&mut self, now: Instant) -> Result<(), WorldError> {
-        // The detecting RSU's last report, and the UAV camera's, before SUMO
-        // moves on.
-        let last_back = |s: &SenderNode| s.detector().map(|d| d.last().map(|(t, q)| (t, q.back_m)));
-        let detected = self.nodes.iter().find_map(|n| match n {
-            AnyNode::Sender(s) if s.camera().is_none() => last_back(s),
-            _ => None,
-        });
-        let camera_detected = self
-            .nodes
-            .iter()
-            .find_map(|n| match n {
-                AnyNode::Sender(s) if s.camera().is_some() => last_back(s),
-                _ => None,
-            })
-            .flatten();
         let Some(s) = self.sumo.as_mut() else {
             return Ok(());
         };
+        // The detecting RSU's last report, and the UAV camera's, before SUMO
+        // moves on.
+        let nodes = &self.nodes;
+        let last_back = |i: Option<usize>| match i.map(|i| &nodes[i]) {
+            Some(AnyNode::Sender(x)) => x
+                .detector()
+                .and_then(|d| d.last().map(|(t, q)| (t, q.back_m))),
+            _ => None,
+        };
+        let detected = last_back(s.detectors.scored);
+        let camera_detected = last_back(s.detectors.camera);
         s.sumo.step()?;
         let t_s = now.saturating_since(self.epoch).as_secs_f64();
         if !s.loops.is_empty() {
@@ -597,8 +629,8 @@ impl World {
                     speed_mps,
                     t_s,
                 };
-                for n in &mut self.nodes {
-                    if let AnyNode::Sender(x) = n {
+                for &i in &s.detectors.loops {
+                    if let AnyNode::Sender(x) = &mut self.nodes[i] {
                         x.observe_loop(o);
                     }
                 }
@@ -606,20 +638,17 @@ impl World {
         }
         // A UAV's camera sees every vehicle within its footprint, connected
         // or not.
-        for n in &mut self.nodes {
-            if let AnyNode::Sender(x) = n {
-                if x.camera().is_some() {
-                    x.observe_camera(
-                        t_s,
-                        s.sumo
-                            .vehicles()
-                            .map(|v| (sumo_number(&v.id), v.along_m, v.speed_mps)),
-                    );
-                }
+        for &i in &s.detectors.cameras {
+            if let AnyNode::Sender(x) = &mut self.nodes[i] {
+                x.observe_camera(
+                    t_s,
+                    s.sumo
+                        .vehicles()
+                        .map(|v| (sumo_number(&v.id), v.along_m, v.speed_mps)),
+                );
             }
         }
-        s.meter
-            .step(t_s, s.sumo.vehicles(), detected.flatten(), camera_detected);
+        s.meter.step(t_s, s.sumo.vehicles(), detected, camera_detected);
         s.next = s.next + s.dt;
         s.summary.steps += 1;
         s.summary.max_on_road = s.summary.max_on_road.max(s.sumo.vehicle_count());
