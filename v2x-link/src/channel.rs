@@ -265,6 +265,11 @@ impl BusyWindows {
         self.last_busy_us as f64 / CBR_WINDOW_US as f64
     }
 
+    /// `(windows closed, their busy time in µs)`.
+    pub fn closed_busy(&self) -> (u64, u64) {
+        (self.current, self.closed_busy_us)
+    }
+
     /// `(windows closed, mean busy ratio, largest busy ratio)` over the
     /// closed windows.
     pub fn summary(&self) -> (u64, f64, f64) {

@@ -286,15 +286,16 @@ struct Access {
     air: SharedAir,
     queue: mpsc::Sender<Queued>,
     task: JoinHandle<()>,
-    queue_full: Arc<std::sync::atomic::AtomicU64>,
+    /// Frames dropped with [`MAC_QUEUE`] waiting.
+    queue_full: u64,
 }
 
 impl Access {
     fn counters(&self) -> AccessCounters {
-        Self::counters_of(&self.air, &self.queue_full)
+        Self::counters_of(&self.air, self.queue_full)
     }
 
-    fn counters_of(air: &SharedAir, queue_full: &std::sync::atomic::AtomicU64) -> AccessCounters {
+    fn counters_of(air: &SharedAir, queue_full: u64) -> AccessCounters {
         let a = air.lock();
         let (frames, sum, max) = a.access_totals();
         let (busy_windows, busy_us) = a.busy_measured();
@@ -305,7 +306,7 @@ impl Access {
             delay_us_sum: sum,
             delay_us_max: max,
             heard_evicted: a.evicted(),
-            queue_full: queue_full.load(std::sync::atomic::Ordering::Relaxed),
+            queue_full,
         }
     }
 
@@ -321,7 +322,7 @@ impl Access {
         if let Err(e) = task.await {
             tracing::error!(error = %e, "the channel access task failed");
         }
-        Self::counters_of(&air, &queue_full)
+        Self::counters_of(&air, queue_full)
     }
 }
 
@@ -757,7 +758,7 @@ impl UdpTransport {
                 air,
                 queue,
                 task,
-                queue_full: Arc::default(),
+                queue_full: 0,
             }
         });
         Ok(UdpTransport {
@@ -823,7 +824,7 @@ impl UdpTransport {
     /// (its start on air), so the access delay adds to its latency. A frame
     /// handed over while [`MAC_QUEUE`] wait is dropped and counted.
     pub async fn send(&mut self, meta: &TxMeta, wsm: &[u8]) -> io::Result<()> {
-        let Some(access) = &self.access else {
+        let Some(access) = &mut self.access else {
             return self.sender.send(meta, wsm).await;
         };
         let q = Queued {
@@ -834,9 +835,7 @@ impl UdpTransport {
         match access.queue.try_send(q) {
             Ok(()) => Ok(()),
             Err(mpsc::error::TrySendError::Full(_)) => {
-                access
-                    .queue_full
-                    .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                access.queue_full += 1;
                 Ok(())
             }
             Err(mpsc::error::TrySendError::Closed(_)) => Err(io::Error::new(

@@ -56,6 +56,13 @@ pub const HEARD_FOR_US: u64 = 2_000_000;
 /// sent when its frame goes on air and crosses the loopback in tens of µs).
 pub const BUSY_SETTLE_US: u64 = 5_000;
 
+/// How many busy periods [`Air::access`] looks past, one after the other,
+/// before it settles on a start: the first plus 64 chained ones (frames
+/// heard that start before the start found so far). A bound, so that a
+/// channel saturated by a flood of heard frames cannot keep it looping;
+/// what it misses, [`Air::defer`] re-checks when the start comes.
+pub const ACCESS_ROUNDS: usize = 65;
+
 #[derive(Debug, Clone, Copy)]
 struct Heard {
     end: u64,
@@ -224,13 +231,14 @@ impl Air {
     /// When (µs) a frame handed over at `now_us` goes on air (module docs).
     pub fn access(&mut self, now_us: u64) -> u64 {
         // Frames heard that start before then keep the medium busy.
-        self.wait_for_idle(now_us, 65)
+        self.wait_for_idle(now_us, ACCESS_ROUNDS)
     }
 
     /// Called when the time `start_us` that [`Air::access`] gave has come:
     /// a frame heard meanwhile that keeps the medium busy then pushes the
     /// start past its end, AIFS and a fresh backoff; otherwise `start_us`.
     pub fn defer(&mut self, start_us: u64) -> u64 {
+        // One round: a later frame heard meanwhile is the next defer's.
         self.wait_for_idle(start_us, 1)
     }
 
@@ -368,10 +376,7 @@ impl Air {
     /// What [`Air::busy_windows`] last measured: windows closed and their
     /// busy time (µs).
     pub fn busy_measured(&self) -> (u64, u64) {
-        self.busy.as_ref().map_or((0, 0), |(w, _)| {
-            let (n, mean, _) = w.summary();
-            (n, (mean * (n * CBR_WINDOW_US) as f64).round() as u64)
-        })
+        self.busy.as_ref().map_or((0, 0), |(w, _)| w.closed_busy())
     }
 
     /// Frames forgotten early because [`MAX_HEARD`] were held.
