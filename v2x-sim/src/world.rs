@@ -648,7 +648,8 @@ impl World {
                 );
             }
         }
-        s.meter.step(t_s, s.sumo.vehicles(), detected, camera_detected);
+        s.meter
+            .step(t_s, s.sumo.vehicles(), detected, camera_detected);
         s.next = s.next + s.dt;
         s.summary.steps += 1;
         s.summary.max_on_road = s.summary.max_on_road.max(s.sumo.vehicle_count());
