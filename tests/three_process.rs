@@ -140,8 +140,17 @@ fn nsenter_ip(pid: &str, args: &[&str]) {
 
 struct Run {
     metrics: Value,
+    /// Each extra agent's metrics.json, in the order given.
+    others: Vec<Value>,
     pcaps: Vec<PathBuf>,
     logs: String,
+}
+
+/// One more `obu-agent` beside the ego's: its node id and scenario
+/// overrides.
+struct Agent<'a> {
+    id: u32,
+    sets: &'a [String],
 }
 
 /// Runs the three processes on quick.toml at `--time-scale` `scale` with
@@ -153,6 +162,18 @@ fn three_processes(dir: &Path, scale: f64, sets: &[&str]) -> Run {
 /// As [`three_processes`]; with `hosts`, the RSU, the UAV and the agent each
 /// run in their own host namespace, on its address.
 fn three_processes_on(dir: &Path, scale: f64, sets: &[&str], hosts: Option<&Hosts>) -> Run {
+    processes_on(dir, scale, sets, hosts, &[])
+}
+
+/// As [`three_processes_on`], with `agents` more `obu-agent`s (named
+/// `obu-<id>`, on the host of the ego's agent).
+fn processes_on(
+    dir: &Path,
+    scale: f64,
+    sets: &[&str],
+    hosts: Option<&Hosts>,
+    agents: &[Agent<'_>],
+) -> Run {
     let start_at = SystemTime::now()
         .duration_since(UNIX_EPOCH)
         .unwrap()
@@ -174,7 +195,7 @@ fn three_processes_on(dir: &Path, scale: f64, sets: &[&str], hosts: Option<&Host
     let spawn = |bin: &str, extra: &[&str], name: &str| {
         let host = ["rsu", "uav", "obu"]
             .iter()
-            .position(|n| *n == name)
+            .position(|n| name.starts_with(n))
             .unwrap();
         let mut cmd = match hosts {
             Some(h) => h.command(host, &sibling_bin(bin)),
@@ -193,13 +214,34 @@ fn three_processes_on(dir: &Path, scale: f64, sets: &[&str], hosts: Option<&Host
     let rsu = spawn("rsu-emulator", &["--role", "rsu"], "rsu");
     let uav = spawn("rsu-emulator", &["--role", "uav"], "uav");
     let obu = spawn("obu-agent", &[], "obu");
+    let names: Vec<String> = agents.iter().map(|a| format!("obu-{}", a.id)).collect();
+    let others: Vec<_> = agents
+        .iter()
+        .zip(&names)
+        .map(|(a, name)| {
+            let mut extra = vec!["--id".to_string(), a.id.to_string()];
+            for s in a.sets {
+                extra.extend(["--set".to_string(), s.clone()]);
+            }
+            let extra: Vec<&str> = extra.iter().map(String::as_str).collect();
+            spawn("obu-agent", &extra, name)
+        })
+        .collect();
     // quick.toml lasts 110 s of scenario time.
     let limit = Duration::from_secs_f64(110.0 / scale + 60.0);
     let obu_status = wait(obu, "obu-agent", limit);
+    let other_status: Vec<_> = others
+        .into_iter()
+        .zip(&names)
+        .map(|(child, name)| (name, wait(child, name, limit)))
+        .collect();
     let rsu_status = wait(rsu, "rsu-emulator --role rsu", limit);
     let uav_status = wait(uav, "rsu-emulator --role uav", limit);
     let mut logs = String::new();
-    for name in ["rsu", "uav", "obu"] {
+    let all = ["rsu", "uav", "obu"]
+        .into_iter()
+        .chain(names.iter().map(String::as_str));
+    for name in all {
         for ext in ["out", "log"] {
             let text =
                 std::fs::read_to_string(dir.join(format!("{name}.{ext}"))).unwrap_or_default();
@@ -218,11 +260,18 @@ fn three_processes_on(dir: &Path, scale: f64, sets: &[&str], hosts: Option<&Host
         uav_status.success(),
         "rsu-emulator uav failed: {uav_status}\n{logs}"
     );
-    let metrics: Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("obu/metrics.json")).unwrap())
-            .unwrap();
+    for (name, status) in other_status {
+        assert!(status.success(), "{name} failed: {status}\n{logs}");
+    }
+    let read = |name: &str| -> Value {
+        let path = dir.join(name).join("metrics.json");
+        serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+    };
+    let metrics = read("obu");
+    let others = names.iter().map(|n| read(n)).collect();
     Run {
         metrics,
+        others,
         pcaps: ["rsu", "uav", "obu"]
             .iter()
             .map(|n| dir.join(format!("{n}.pcap")))
@@ -421,6 +470,85 @@ fn three_processes_on_the_channel_model_share_one_channel() {
             }
         },
     );
+}
+
+/// SAE J2945/1 congestion control in the agent over UDP: five agents 20 m
+/// apart (the ego's and four more, ids 101-104) on the channel model, each
+/// with `[congestion] algorithm = "j2945_1"`: each one's control hears the
+/// others' BSMs (its vehicle density) and its radio's channel busy ratio,
+/// measured over UDP. Four neighbours are far below the 25 that would
+/// stretch the 100 ms inter-transmit time, so the ITT stays 100 ms.
+/// Seven debug-build processes on two cores: at time scale 10 their loops
+/// fell seconds behind.
+const SCALE_J2945: f64 = 5.0;
+
+#[test]
+fn agents_with_j2945_congestion_control_over_udp() {
+    in_netns("agents_with_j2945_congestion_control_over_udp", || {
+        let dir = tempfile::tempdir().unwrap();
+        let sets: Vec<Vec<String>> = (1..=4)
+            .map(|k| vec![format!("ego.start_m={}", -20.0 * f64::from(k))])
+            .collect();
+        let agents: Vec<Agent<'_>> = sets
+            .iter()
+            .enumerate()
+            .map(|(k, sets)| Agent {
+                id: 101 + k as u32,
+                sets,
+            })
+            .collect();
+        let run = processes_on(
+            dir.path(),
+            SCALE_J2945,
+            // Unsecured: seven debug-build processes verifying every
+            // signed frame at time scale 10 need more than two cores.
+            &[
+                "link.model=channel",
+                "congestion.algorithm=j2945_1",
+                "security.mode=unsecured",
+            ],
+            None,
+            &agents,
+        );
+        for (name, m) in std::iter::once(("obu", &run.metrics)).chain(
+            ["obu-101", "obu-102", "obu-103", "obu-104"]
+                .into_iter()
+                .zip(&run.others),
+        ) {
+            let cc = &m["messages"]["congestion"];
+            println!(
+                "{name}: congestion {cc}, link access {}",
+                m["link"]["access"]
+            );
+            let f = |k: &str| {
+                cc[k]
+                    .as_f64()
+                    .unwrap_or_else(|| panic!("{name} {k}: {m:#}"))
+            };
+            // Every BSM it sent, it scheduled.
+            assert_eq!(
+                cc["bsms"].as_u64(),
+                m["messages"]["bsm_sent"].as_u64(),
+                "{name}"
+            );
+            // About 10 Hz over the minute or so each one drives (fewer
+            // when its loop falls behind: a late BSM is not made up).
+            assert!(f("bsms") > 300.0, "{name}: {cc}\n{}", run.logs);
+            // It heard the others (smoothed density, 2 s time constant, at
+            // most the 4 within 100 m) and the channel busy.
+            assert!(
+                f("density_max") > 2.0 && f("density_max") <= 4.0 + 1e-9,
+                "{name}: {cc}"
+            );
+            assert!(f("cbp_max") > 0.0 && f("cbp_max") < 0.2, "{name}: {cc}");
+            let itt = f("itt_ms_sum") / f("bsms");
+            assert!((itt - 100.0).abs() < 0.5, "{name}: mean ITT {itt} ms");
+            assert!(
+                m["speed_at_boq_mps"].as_f64().is_some(),
+                "{name} never reached the BOQ"
+            );
+        }
+    });
 }
 
 #[test]
