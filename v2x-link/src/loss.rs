@@ -24,6 +24,9 @@ pub enum LinkDrop {
     /// A transmit time implausibly far ahead of the receiver's clock (UDP
     /// only).
     TxTimeFuture,
+    /// A transmit time implausibly far behind the receiver's clock (UDP
+    /// only).
+    TxTimePast,
     /// Never offered to the receiver: outside the medium's spatial cut-off
     /// (in process only).
     BeyondCutoff,
@@ -38,6 +41,7 @@ impl CounterKey for LinkDrop {
             LinkDrop::OutputFull => "output_full",
             LinkDrop::Shutdown => "shutdown_pending",
             LinkDrop::TxTimeFuture => "link_tx_time_future",
+            LinkDrop::TxTimePast => "link_tx_time_past",
             LinkDrop::BeyondCutoff => "beyond_cutoff",
         })
     }

@@ -741,7 +741,8 @@ impl UdpTransport {
         let counters = SharedCounters::default();
         let (out, deliveries) = mpsc::channel(config.output_capacity.max(1));
         let core = Receiver::with_limits(model, config.max_pending, config.max_pending_bytes)
-            .with_max_tx_ahead(clock.scaled(receiver::MAX_TX_AHEAD));
+            .with_max_tx_ahead(clock.scaled(receiver::MAX_TX_AHEAD))
+            .with_max_tx_behind(clock.scaled(receiver::MAX_TX_BEHIND));
         let air = core.air();
         let receiver =
             Self::start_receiver(config, clock, &socket, core, position, out, &counters)?;

@@ -79,6 +79,12 @@ pub enum DropReason {
     /// pending queue until its "delivery time".
     #[error("transmit time in the future")]
     TxTimeFuture,
+    /// A transmit time more than [`MAX_TX_BEHIND`] before the receiver's
+    /// clock: no sender on the shared clock sends a frame that old (a
+    /// corrupted header, or a frame held back that long), refused rather
+    /// than delivered "late" by an absurd amount.
+    #[error("transmit time too far in the past")]
+    TxTimePast,
 }
 
 /// How far a frame's transmit time may lie ahead of the receiver's clock, in
@@ -86,6 +92,13 @@ pub enum DropReason {
 /// `--time-scale`), so anything beyond a second is a broken header. The
 /// transport scales it to clock time ([`super::Clock::scaled`]).
 pub const MAX_TX_AHEAD: Duration = Duration::from_secs(1);
+
+/// How far a frame's transmit time may lie behind the receiver's clock when
+/// it arrives, in wall time: a datagram takes microseconds over the
+/// network, and the link's latency is applied by the receiver after it, so
+/// anything older than a minute is a broken header (a bit flipped in its
+/// timestamp) or a frame held back by hand. Scaled like [`MAX_TX_AHEAD`].
+pub const MAX_TX_BEHIND: Duration = Duration::from_secs(60);
 
 impl DropReason {
     /// Its counter key.
@@ -95,6 +108,7 @@ impl DropReason {
             DropReason::Model(r) => LinkDrop::Model(*r),
             DropReason::OutputFull => LinkDrop::OutputFull,
             DropReason::TxTimeFuture => LinkDrop::TxTimeFuture,
+            DropReason::TxTimePast => LinkDrop::TxTimePast,
         }
     }
 }
@@ -184,6 +198,7 @@ impl fmt::Display for RxCounters {
 pub struct Receiver {
     model: RadioModel,
     max_tx_ahead: Duration,
+    max_tx_behind: Duration,
     pending: DeliveryQueue<(Delivered, Option<OnAir>)>,
     counters: RxCounters,
     /// `model = "channel"`: what is on air here.
@@ -216,6 +231,7 @@ impl Receiver {
             air,
             model,
             max_tx_ahead: MAX_TX_AHEAD,
+            max_tx_behind: MAX_TX_BEHIND,
             pending: DeliveryQueue::new(QueueLimits {
                 max_frames: max_pending,
                 max_bytes: max_pending_bytes,
@@ -229,6 +245,14 @@ impl Receiver {
     /// [`MAX_TX_AHEAD`].
     pub fn with_max_tx_ahead(mut self, ahead: Duration) -> Self {
         self.max_tx_ahead = ahead;
+        self
+    }
+
+    /// Frames whose transmit time lies more than `behind` (clock time)
+    /// before the receiver's clock are refused as `link_tx_time_past`;
+    /// default [`MAX_TX_BEHIND`].
+    pub fn with_max_tx_behind(mut self, behind: Duration) -> Self {
+        self.max_tx_behind = behind;
         self
     }
 
@@ -290,6 +314,9 @@ impl Receiver {
         }
         if meta.tx_time > now + self.max_tx_ahead {
             return Err(DropReason::TxTimeFuture);
+        }
+        if now.saturating_since(meta.tx_time) > self.max_tx_behind {
+            return Err(DropReason::TxTimePast);
         }
         let (decision, on_air) = match &self.air {
             None => (self.model.deliver(now, &meta, rx_pos), None),
@@ -615,6 +642,30 @@ mod tests {
         assert!(r
             .handle_datagram(T0, &pos(), datagram(meta(1, 1, near), b""))
             .is_ok());
+        check_invariant(&r);
+    }
+
+    #[test]
+    fn a_transmit_time_far_behind_is_refused() {
+        let now = T0 + MAX_TX_BEHIND + Duration::from_secs(5);
+        let mut r = receiver(&config(0.0), 16);
+        // A bit flipped high in the timestamp: decades ago.
+        let res = r.handle_datagram(
+            now,
+            &pos(),
+            datagram(meta(1, 0, T0 - Duration::from_secs(1 << 30)), b""),
+        );
+        assert_eq!(res, Err(DropReason::TxTimePast));
+        let res = r.handle_datagram(now, &pos(), datagram(meta(1, 1, T0), b""));
+        assert_eq!(res, Err(DropReason::TxTimePast));
+        assert_eq!(r.counters().dropped("link_tx_time_past"), 2);
+        assert_eq!(r.counters().max_late_us, 0);
+        // Within the tolerance: delivered late, its lateness counted.
+        let res = r.handle_datagram(now, &pos(), datagram(meta(1, 2, now - MAX_TX_BEHIND), b""));
+        assert!(res.is_ok(), "{res:?}");
+        assert!(r.poll_delivery(now).is_some());
+        assert_eq!(r.counters().late, 1);
+        assert!(r.counters().max_late_us <= MAX_TX_BEHIND.as_micros() as u64);
         check_invariant(&r);
     }
 
