@@ -3,58 +3,15 @@
 //! and asks the simulation that drives it for an advisory speed; when the
 //! information expires it hands control back; stale reports are refused.
 
-use std::path::Path;
+mod common;
+
 use std::time::Duration;
 
+use common::{scenario, warning};
 use dsh::Profile;
 use obu_agent::background::{BackgroundVehicle, Heard, SpeedCommand};
-use v2x_codec::domain::{time, Position, Queue, QueueWarning, ReportHeader, SenderKind};
-use v2x_codec::Message;
-use v2x_link::{wsm, GeoPos, Instant, NodeId, RxInfo, Transmit, TxMeta};
-use v2x_scenario::{Scenario, Traffic};
-
-fn scenario() -> Scenario {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/quick.toml");
-    Scenario::load(&path, &[]).unwrap()
-}
-
-/// An RSU's QueueWarning generated at `now`: BOQ at `back_m`, FOQ at
-/// 800 m, 5 m/s, valid 2 s.
-fn warning(sc: &Scenario, msg_cnt: u8, now: Instant, back_m: f64) -> Transmit {
-    let pos = |d: f64| {
-        let p = sc.road.position_at(d);
-        Position::new(p.lat, p.lon)
-    };
-    let message = Message::QueueWarning(QueueWarning {
-        header: ReportHeader {
-            msg_cnt,
-            id: 1u32.into(),
-            time_of_year_s: time::time_of_year_s((now.micros() / 1000) as i64),
-            sender_kind: SenderKind::Rsu,
-            sender_position: pos(700.0),
-            validity_s: 2,
-        },
-        queues: vec![Queue {
-            queue_id: 1,
-            back: pos(back_m),
-            front: pos(800.0),
-            speed_mps: 5.0,
-            growth_mps: Some(0.0),
-            confidence_pct: None,
-        }],
-    });
-    let p = sc.road.position_at(700.0);
-    let meta = TxMeta {
-        sender: NodeId(1),
-        seq: u32::from(msg_cnt),
-        tx_time: now,
-        position: GeoPos::new(p.lat, p.lon),
-        tx_power_dbm: 20.0,
-        channel: 172,
-    };
-    let wsm = wsm::build_wsm(&meta, 0x20, &message).unwrap();
-    Transmit { meta, wsm }
-}
+use v2x_link::{Instant, NodeId, RxInfo, Transmit};
+use v2x_scenario::Traffic;
 
 fn hear(car: &mut BackgroundVehicle, now: Instant, tx: &Transmit) {
     let heard = Heard::of(&tx.wsm);
@@ -86,7 +43,7 @@ fn a_dsh_car_follows_the_advisory_and_hands_back_when_it_expires() {
     let mut advised = Vec::new();
     for i in 0..50u64 {
         let now = at(100 * i);
-        let tx = warning(&sc, (i % 128) as u8, now, 700.0);
+        let tx = warning(&sc, 1, (i % 128) as u8, now, 700.0);
         hear(&mut equipped, now + Duration::from_millis(3), &tx);
         hear(&mut plain, now + Duration::from_millis(3), &tx);
         equipped.set_state(now, d, v, 0.0);
@@ -148,7 +105,7 @@ fn a_dsh_car_follows_the_advisory_and_hands_back_when_it_expires() {
     assert!((69..=70).contains(&released), "released at step {released}");
 
     // A report heard 3 s after its generation (valid 2 s) is refused.
-    let old = warning(&sc, 99, at(9_000), 700.0);
+    let old = warning(&sc, 1, 99, at(9_000), 700.0);
     hear(&mut equipped, at(12_000), &old);
     let refused = equipped.stats().dsh.unwrap().refused;
     assert_eq!(refused.total(), 1);

@@ -2,56 +2,12 @@
 //! the car's plan; a change is taken when an independent sender confirms it
 //! or its own sender keeps saying it for a second, not when it is repeated.
 
-use std::path::Path;
+mod common;
 
+use common::{scenario, warning};
 use dsh::Profile;
 use obu_agent::{ObuNode, ObuParams, EGO_ID};
-use v2x_codec::domain::{time, Position, Queue, QueueWarning, ReportHeader, SenderKind};
-use v2x_codec::Message;
-use v2x_link::{wsm, GeoPos, Instant, Node, NodeId, RxInfo, Transmit, TxMeta};
-use v2x_scenario::Scenario;
-
-fn scenario() -> Scenario {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/quick.toml");
-    Scenario::load(&path, &[]).unwrap()
-}
-
-/// A transmission from node `sender` saying the BOQ is at `back_m`.
-fn warning(sc: &Scenario, sender: u32, msg_cnt: u8, now: Instant, back_m: f64) -> Transmit {
-    let pos = |d: f64| {
-        let p = sc.road.position_at(d);
-        Position::new(p.lat, p.lon)
-    };
-    let message = Message::QueueWarning(QueueWarning {
-        header: ReportHeader {
-            msg_cnt,
-            id: sender.into(),
-            time_of_year_s: time::time_of_year_s((now.micros() / 1000) as i64),
-            sender_kind: SenderKind::Rsu,
-            sender_position: pos(700.0),
-            validity_s: 2,
-        },
-        queues: vec![Queue {
-            queue_id: 1,
-            back: pos(back_m),
-            front: pos(800.0),
-            speed_mps: 5.0,
-            growth_mps: Some(0.0),
-            confidence_pct: None,
-        }],
-    });
-    let p = sc.road.position_at(700.0);
-    let meta = TxMeta {
-        sender: NodeId(sender),
-        seq: u32::from(msg_cnt),
-        tx_time: now,
-        position: GeoPos::new(p.lat, p.lon),
-        tx_power_dbm: 20.0,
-        channel: 172,
-    };
-    let wsm = wsm::build_wsm(&meta, 0x20, &message).unwrap();
-    Transmit { meta, wsm }
-}
+use v2x_link::{Instant, Node, RxInfo, Transmit};
 
 /// Delivers `tx` to `obu` at `now`, as the link would.
 fn deliver(obu: &mut ObuNode, now: Instant, tx: &Transmit) {
