@@ -717,8 +717,12 @@ position_m = 1000.0
         );
         assert_eq!(d.sumo_extent(), Some((0.0, 2500.0)));
 
-        let cases: [(&[&str], &str); 13] = [
+        let cases: [(&[&str], &str); 14] = [
             (&["traffic.lanes=0"], "traffic.lanes = 0 is outside its allowed range [1, 8]"),
+            (
+                &["traffic.dsh_share=-0.1"],
+                "traffic.dsh_share = -0.1 is outside its allowed range [0, 1]",
+            ),
             (
                 &["traffic.id_base=1"],
                 "traffic ids 1..4294967296 include node id 1, which is taken",
@@ -774,6 +778,11 @@ position_m = 1000.0
         assert_eq!(
             e.to_string(),
             "traffic.lanes applies only to traffic.engine = \"sumo\""
+        );
+        let e = load(&["traffic.dsh_share=0.5"]).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "traffic.dsh_share applies only to traffic.engine = \"sumo\""
         );
         assert!(matches!(
             load(&["traffic.engine=\"vissim\""]),
