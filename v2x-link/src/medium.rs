@@ -29,6 +29,7 @@
 
 use std::cmp::Reverse;
 use std::collections::{BinaryHeap, HashMap};
+use std::hash::{BuildHasherDefault, Hasher};
 
 use bytes::Bytes;
 
@@ -102,7 +103,6 @@ struct Due {
 #[derive(Debug)]
 struct Node {
     id: NodeId,
-    position: GeoPos,
     cell: Cell,
     model: RadioModel,
     pending: DeliveryQueue<Due>,
@@ -111,6 +111,51 @@ struct Node {
 }
 
 type Cell = (i64, i64);
+
+/// A map keyed by grid cells (or node ids), hashed cheaply: the medium looks
+/// up nine cells per frame, and SipHash was 3 % of the 10,000-car profile.
+/// Its keys are the medium's own cells and ids, not attacker input.
+type CellMap<V> = HashMap<Cell, V, BuildHasherDefault<CellHasher>>;
+
+/// A multiply-rotate hash of a few integers (FxHash's step).
+#[derive(Debug, Default, Clone, Copy)]
+struct CellHasher(u64);
+
+impl CellHasher {
+    fn add(&mut self, v: u64) {
+        self.0 = (self.0.rotate_left(5) ^ v).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
+    }
+}
+
+impl Hasher for CellHasher {
+    fn write(&mut self, bytes: &[u8]) {
+        for chunk in bytes.chunks(8) {
+            let mut word = [0u8; 8];
+            word[..chunk.len()].copy_from_slice(chunk);
+            self.add(u64::from_le_bytes(word));
+        }
+    }
+
+    fn write_u32(&mut self, v: u32) {
+        self.add(u64::from(v));
+    }
+
+    fn write_u64(&mut self, v: u64) {
+        self.add(v);
+    }
+
+    fn write_i64(&mut self, v: i64) {
+        self.add(v as u64);
+    }
+
+    fn write_usize(&mut self, v: usize) {
+        self.add(v as u64);
+    }
+
+    fn finish(&self) -> u64 {
+        self.0
+    }
+}
 
 /// A transmission with deliveries pending: its header (at wire resolution),
 /// its WSM, and how many receivers still hold it.
@@ -133,10 +178,13 @@ pub struct Medium {
     /// a neighbour).
     cell_m: Option<f64>,
     nodes: Vec<Node>,
-    index: HashMap<NodeId, usize>,
-    grid: HashMap<Cell, Vec<usize>>,
+    /// Each node's position, by slot: apart from [`Node`], so the channel
+    /// model's scans over many nodes read 24 octets each, not a whole node.
+    positions: Vec<GeoPos>,
+    index: HashMap<NodeId, usize, BuildHasherDefault<CellHasher>>,
+    grid: CellMap<Vec<usize>>,
     /// The same for the nodes that listen.
-    listening: HashMap<Cell, Vec<usize>>,
+    listening: CellMap<Vec<usize>>,
     listeners: usize,
     /// `(due, scheduling order, receiver slot, order in the receiver's
     /// queue)` of every delivery scheduled, across receivers. An entry whose
@@ -179,9 +227,10 @@ impl Medium {
             limits: QueueLimits::default(),
             cell_m: (range.is_finite() && range > 0.0).then_some(range),
             nodes: Vec::new(),
-            index: HashMap::new(),
-            grid: HashMap::new(),
-            listening: HashMap::new(),
+            positions: Vec::new(),
+            index: HashMap::default(),
+            grid: CellMap::default(),
+            listening: CellMap::default(),
             listeners: 0,
             due: BinaryHeap::new(),
             order: 0,
@@ -237,9 +286,9 @@ impl Medium {
         let model = RadioModel::new(&self.config, self.seed, id, self.epoch)?;
         let cell = self.cell_of(&position);
         let slot = self.nodes.len();
+        self.positions.push(position);
         self.nodes.push(Node {
             id,
-            position,
             cell,
             model,
             pending: DeliveryQueue::new(self.limits),
@@ -275,14 +324,17 @@ impl Medium {
                 grid.entry(cell).or_default().push(slot);
             }
             self.nodes[slot].cell = cell;
+            if let Some(ch) = &mut self.channel {
+                ch.moved(slot, cell);
+            }
         }
-        self.nodes[slot].position = position;
+        self.positions[slot] = position;
         Ok(())
     }
 
     /// A node's current position.
     pub fn position(&self, id: NodeId) -> Option<GeoPos> {
-        self.index.get(&id).map(|s| self.nodes[*s].position)
+        self.index.get(&id).map(|s| self.positions[*s])
     }
 
     /// The slots of the nodes (of the listening nodes only, if
@@ -411,7 +463,7 @@ impl Medium {
             }
             self.stats.considered += 1;
             let node = &mut self.nodes[rx];
-            match node.model.deliver(now, meta, &node.position) {
+            match node.model.deliver(now, meta, &self.positions[rx]) {
                 Delivery::Deliver { at, rx_power_dbm } => {
                     self.push_due(rx, slot, at, rx_power_dbm, size, &mut evicted);
                     scheduled += 1;

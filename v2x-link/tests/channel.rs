@@ -62,11 +62,21 @@ fn send(m: &mut Medium, sender: u32, seq: u32, t: Instant) {
 /// Plays `sends` (µs, sender, seq), in time order, on `m`, taking every
 /// delivery as it comes due; returns them all (rx, sender, seq, at) once
 /// the medium is idle.
-fn play(m: &mut Medium, mut sends: Vec<(u64, u32, u32)>) -> Vec<(u32, u32, u32, Instant)> {
+fn play(m: &mut Medium, sends: Vec<(u64, u32, u32)>) -> Vec<(u32, u32, u32, Instant)> {
+    play_moving(m, sends, |_, _| {})
+}
+
+/// [`play`], with `move_all(m, t)` called before each send at `t`.
+fn play_moving(
+    m: &mut Medium,
+    mut sends: Vec<(u64, u32, u32)>,
+    mut move_all: impl FnMut(&mut Medium, Instant),
+) -> Vec<(u32, u32, u32, Instant)> {
     sends.sort_unstable();
     let mut got = Vec::new();
     for (t, id, seq) in sends {
         let t = Instant::from_micros(t);
+        move_all(m, t);
         while let Some(next) = m.poll_timeout() {
             if next > t {
                 break;
@@ -465,6 +475,98 @@ fn contention(
         nodes.push((0, t.sent, t.access_delay_ms_mean, t.access_delay_ms_p99));
     }
     (got, nodes)
+}
+
+/// `n` nodes 10 m apart along a road north of the origin (ids 1..=n), in
+/// rounds 50 ms apart: each node sends once within the first 4 ms of each
+/// round (from a seeded phase), so the channel is crowded, then drains; the
+/// whole column jumps 20 km north between rounds, while the channel is
+/// quiet (so the powers a listener and a transmit-only node see agree) but
+/// the transmit-only nodes are still active: they must be found in their new
+/// grid cells (the cells are as large as the 5.4 km interference cut-off).
+/// The nodes `deaf` picks are transmit-only. Returns the deliveries and each
+/// listening node's (id, sent, access delay mean), then the transmit-only
+/// nodes' summed (id 0).
+#[allow(clippy::type_complexity)]
+fn jumping_contention(
+    n: u32,
+    seed: u64,
+    deaf: impl Fn(u32) -> bool,
+) -> (Vec<(u32, u32, u32, Instant)>, Vec<(u32, u64, Option<f64>)>) {
+    use rand::{Rng, SeedableRng};
+    const SPACING_M: f64 = 10.0;
+    const JUMP_M: f64 = 20_000.0;
+    const ROUND_US: u64 = 50_000;
+    let mut m = Medium::new(&channel(), seed, Instant::ZERO, origin()).unwrap();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let mut sends: Vec<(u64, u32, u32)> = Vec::new();
+    for id in 1..=n {
+        let pos = origin().offset(0.0, f64::from(id) * SPACING_M, 0.0);
+        if deaf(id) {
+            m.add_transmit_only(NodeId(id), pos).unwrap();
+        } else {
+            m.add_node(NodeId(id), pos).unwrap();
+        }
+        sends.extend((0..10u32).map(|i| {
+            let phase = rng.gen_range(0..4_000u64);
+            (u64::from(i) * ROUND_US + phase, id, i)
+        }));
+    }
+    let mut round = 0;
+    let got = play_moving(&mut m, sends, |m, t| {
+        if t.micros() / ROUND_US == round {
+            return;
+        }
+        round = t.micros() / ROUND_US;
+        for id in 1..=n {
+            let north = f64::from(id) * SPACING_M + round as f64 * JUMP_M;
+            m.set_position(NodeId(id), origin().offset(0.0, north, 0.0))
+                .unwrap();
+        }
+    });
+    let rep = m.stats_with_channel().channel.unwrap();
+    let mut nodes: Vec<_> = rep
+        .nodes
+        .iter()
+        .map(|c| (c.id, c.sent, c.access_delay_ms_mean))
+        .collect();
+    if let Some(t) = rep.transmit_only {
+        nodes.push((0, t.sent, t.access_delay_ms_mean));
+    }
+    (got, nodes)
+}
+
+#[test]
+fn transmit_only_nodes_that_move_sense_as_listeners_do() {
+    // The active transmit-only nodes a frame's start visits are kept by
+    // grid cell: one that moved to another cell must still sense every frame
+    // within the cut-off. Same check as the next test, on a column of cars
+    // that jumps 20 km at a time.
+    let (all, all_nodes) = jumping_contention(100, 7, |_| false);
+    let (half, half_nodes) = jumping_contention(100, 7, |id| id % 2 == 0);
+    let odd: Vec<_> = all_nodes.iter().filter(|n| n.0 % 2 == 1).collect();
+    assert_eq!(
+        odd,
+        half_nodes[..half_nodes.len() - 1]
+            .iter()
+            .collect::<Vec<_>>()
+    );
+    let even: Vec<_> = all_nodes.iter().filter(|n| n.0 % 2 == 0).collect();
+    let quiet = half_nodes.last().unwrap();
+    assert_eq!(
+        (quiet.0, quiet.1),
+        (0, even.iter().map(|n| n.1).sum::<u64>())
+    );
+    let mean = even.iter().map(|n| n.2.unwrap() * n.1 as f64).sum::<f64>() / quiet.1 as f64;
+    assert!((quiet.2.unwrap() - mean).abs() < 1e-9, "{quiet:?} {mean}");
+    let deferred = all_nodes.iter().filter(|n| n.2.unwrap() > 0.0).count();
+    assert!(deferred > 50, "{deferred} nodes ever deferred");
+    let mut kept: Vec<_> = all.into_iter().filter(|d| d.0 % 2 == 1).collect();
+    let mut half = half;
+    kept.sort_by_key(|d| (d.3, d.0, d.1, d.2));
+    half.sort_by_key(|d| (d.3, d.0, d.1, d.2));
+    assert_eq!(kept.len(), half.len());
+    assert_eq!(kept, half);
 }
 
 #[test]

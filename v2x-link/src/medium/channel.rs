@@ -39,9 +39,15 @@
 //! becomes active its carrier-sense state (busy or idle, since when) is
 //! rebuilt from the on-air list, which keeps frames for at least AIFS + a
 //! slot after their end, so an idle node's state is what sensing every
-//! frame would have given. Its busy ratio is not measured: the report sums
-//! the transmit-only nodes' access (`transmit_only`). So a car that only sends costs the channel a few
-//! operations per frame of its own, not one per frame on air.
+//! frame would have given. (Frames that ended more than AIFS + a slot ago
+//! are skipped: the state from then on is the same without them, and the
+//! only use of an earlier busy or idle start is whether it lies within the
+//! last slot or the last AIFS.) Its busy ratio is not measured: the report
+//! sums the transmit-only nodes' access (`transmit_only`). The active ones
+//! are kept by the medium's grid cell, and each frame remembers which of
+//! them sense it, so a car that only sends costs the channel a few
+//! operations per frame of its own and per frame within its cut-off, not
+//! one per frame on air or per active car on the road.
 //!
 //! The on-air list keeps only frames that can still overlap one on air (by
 //! start time, dropped once they ended a longest airtime ago); each frame
@@ -67,6 +73,8 @@ use crate::loss::LinkDrop;
 use crate::model::{channel_cutoff_m, mean_rx_power_dbm, Delivery, LossReason, DISTANCE_EPSILON_M};
 use crate::node::Transmit;
 use crate::types::{GeoPos, Instant, NodeId, TxMeta};
+
+use super::{Cell, CellMap};
 
 /// The channel's parameters, from `[link]`.
 #[derive(Debug)]
@@ -121,6 +129,11 @@ struct Mac {
     listens: bool,
     /// Transmit-only: sensing now (module docs).
     active: bool,
+    /// Transmit-only, while active: its place in
+    /// [`ChannelState::active`], and when it woke (the order in which
+    /// a frame's start visits the active nodes).
+    cell: Cell,
+    woke: u64,
     /// Transmit-only, while active: the frames on air it senses, with
     /// their power and whether their preamble is decodable here.
     sensing: Vec<(u64, f64, bool)>,
@@ -162,6 +175,9 @@ struct Air {
     end: Instant,
     /// Nodes within the cut-off, by slot.
     rx: Vec<AirRx>,
+    /// The active transmit-only nodes sensing it, in the order of
+    /// [`ChannelState::active`], so its end visits only them.
+    sensed_by: Vec<usize>,
 }
 
 /// A channel event: `(time, END | START, order, air id | node slot,
@@ -187,8 +203,31 @@ pub(super) struct ChannelState {
     max_airtime_us: u64,
     seed: u64,
     epoch: Instant,
-    /// Transmit-only nodes that are active (module docs).
-    active: Vec<usize>,
+    /// Transmit-only nodes that are active (module docs), by the medium's
+    /// grid cell (as large as the cut-off), so a frame's start looks at the
+    /// 3 x 3 cells around its sender, not at every active node on the road.
+    active: CellMap<Vec<usize>>,
+    /// Wake-ups so far (`Mac::woke`).
+    wakes: u64,
+    /// Buffers reused from frame to frame (the allocator was 14 % of the
+    /// 10,000-car profile).
+    scratch: Scratch,
+}
+
+/// Buffers of [`ChannelState`] reused from frame to frame.
+#[derive(Debug, Default)]
+struct Scratch {
+    /// `channel_wake`'s replay: (time, END | START, air id, power,
+    /// preamble, own).
+    wake: Vec<(Instant, u8, u64, f64, bool, bool)>,
+    overlapping: Vec<usize>,
+    /// `channel_on_air`: the active nodes within the cut-off, (woke, slot,
+    /// distance).
+    near: Vec<(u64, usize, f64)>,
+    interferers: Vec<(u64, u64, f64)>,
+    /// Emptied `Air::rx` and `Air::sensed_by` lists of forgotten frames.
+    rx: Vec<Vec<AirRx>>,
+    sensed_by: Vec<Vec<usize>>,
 }
 
 impl ChannelState {
@@ -216,7 +255,9 @@ impl ChannelState {
             max_airtime_us: 0,
             seed,
             epoch,
-            active: Vec::new(),
+            active: CellMap::default(),
+            wakes: 0,
+            scratch: Scratch::default(),
         }
     }
 
@@ -245,6 +286,8 @@ impl ChannelState {
             rng,
             listens,
             active: false,
+            cell: (0, 0),
+            woke: 0,
             sensing: Vec::new(),
         });
     }
@@ -321,16 +364,44 @@ impl ChannelState {
         self.max_airtime_us.max(self.params.aifs_us + SLOT_US)
     }
 
+    /// Node `slot` moved to grid cell `cell`: an active transmit-only
+    /// node moves in [`ChannelState::active`] too.
+    pub(super) fn moved(&mut self, slot: usize, cell: Cell) {
+        let mac = &mut self.macs[slot];
+        if !mac.active || mac.cell == cell {
+            return;
+        }
+        if let Some(members) = self.active.get_mut(&mac.cell) {
+            if let Some(k) = members.iter().position(|s| *s == slot) {
+                members.swap_remove(k);
+            }
+        }
+        mac.cell = cell;
+        self.active.entry(cell).or_default().push(slot);
+    }
+
     /// Transmit-only node `slot` stops sensing.
     fn rest(&mut self, slot: usize) {
         let mac = &mut self.macs[slot];
+        for &(id, ..) in &mac.sensing {
+            if let Some(a) = id
+                .checked_sub(self.air_base)
+                .and_then(|i| self.air.get_mut(i as usize))
+            {
+                a.sensed_by.retain(|s| *s != slot);
+            }
+        }
         mac.active = false;
         mac.sensing.clear();
         mac.on_air = 0;
         mac.sensed_mw = 0.0;
         mac.preambles = 0;
         mac.backoff = None;
-        self.active.retain(|s| *s != slot);
+        if let Some(members) = self.active.get_mut(&mac.cell) {
+            if let Some(k) = members.iter().position(|s| *s == slot) {
+                members.swap_remove(k);
+            }
+        }
     }
 
     /// The earliest event, dropping superseded starts.
@@ -343,6 +414,17 @@ impl ChannelState {
             return Some(t);
         }
         None
+    }
+}
+
+/// `v` emptied, for [`Scratch`]; a list grown unusually long is dropped
+/// instead, so a burst does not pin its memory.
+fn recycled<T>(mut v: Vec<T>) -> Vec<T> {
+    v.clear();
+    if v.capacity() > 4096 {
+        Vec::new()
+    } else {
+        v
     }
 }
 
@@ -423,16 +505,25 @@ impl Medium {
     /// cut-off, in event order (ends before starts at the same instant),
     /// as if it had sensed them all.
     fn channel_wake(&mut self, slot: usize, now: Instant) {
-        let pos = self.nodes[slot].position;
-        let config = self.nodes[slot].model.config();
+        let pos = self.positions[slot];
+        let cell = self.nodes[slot].cell;
+        let config = &self.config;
         let ch = self.channel.as_mut().expect("channel model");
         let (cutoff, cca, energy) = (ch.params.cutoff_m, ch.params.cca_dbm, ch.params.energy_mw);
-        // (time, END | START, air id, power, preamble, own)
-        let mut events: Vec<(Instant, u8, u64, f64, bool, bool)> = Vec::new();
+        let mut events = std::mem::take(&mut ch.scratch.wake);
+        events.clear();
         // The others' frames still on air: what it senses from now on.
-        let mut sensing = Vec::new();
+        let mut sensing = std::mem::take(&mut ch.macs[slot].sensing);
+        sensing.clear();
         let cos_here = pos.lat_deg.to_radians().cos();
+        // A frame that ended more than AIFS + a slot ago cannot change what
+        // the node does next (module docs): skipped before its distance and
+        // power are worked out.
+        let forgotten = now.micros().saturating_sub(ch.params.aifs_us + SLOT_US);
         for (k, a) in ch.air.iter().enumerate() {
+            if a.end.micros() < forgotten {
+                continue;
+            }
             let id = ch.air_base + k as u64;
             let own = a.sender == slot;
             let (p, pre) = if own {
@@ -466,7 +557,6 @@ impl Medium {
         let retention = ch.retention_us();
         let aifs = ch.params.aifs_us;
         let epoch = ch.epoch;
-        let mac = &mut ch.macs[slot];
         let (mut on_air, mut sensed, mut preambles, mut own) = (0u32, 0.0f64, 0u32, 0u32);
         let mut busy = false;
         let mut busy_since = now;
@@ -499,6 +589,10 @@ impl Medium {
                 }
             }
         }
+        for &(id, ..) in &sensing {
+            ch.air[(id - ch.air_base) as usize].sensed_by.push(slot);
+        }
+        let mac = &mut ch.macs[slot];
         mac.sensing = sensing;
         mac.on_air = on_air;
         mac.sensed_mw = sensed;
@@ -510,7 +604,11 @@ impl Medium {
         mac.backoff = None;
         mac.scheduled = None;
         mac.active = true;
-        ch.active.push(slot);
+        mac.cell = cell;
+        mac.woke = ch.wakes;
+        ch.wakes += 1;
+        ch.active.entry(cell).or_default().push(slot);
+        ch.scratch.wake = events;
     }
 
     /// The earliest channel event, if any.
@@ -577,16 +675,20 @@ impl Medium {
         let end = t + us(airtime);
         let meta = tx.meta;
         let candidates = self.candidates(&meta.position, true);
-        let mut rx = Vec::with_capacity(candidates.len());
+        let ch = self.channel.as_mut().expect("channel model");
+        let mut rx = ch.scratch.rx.pop().unwrap_or_default();
+        let mut sensed_by = ch.scratch.sensed_by.pop().unwrap_or_default();
         for slot in candidates {
             if Some(slot) == sender {
                 continue;
             }
-            let node = &mut self.nodes[slot];
-            if meta.position.distance_m(&node.position) > cutoff + DISTANCE_EPSILON_M {
+            let position = &self.positions[slot];
+            if meta.position.distance_m(position) > cutoff + DISTANCE_EPSILON_M {
                 continue;
             }
-            let (prelim, dbm) = node.model.deliver_with_power(t, &meta, &node.position);
+            let (prelim, dbm) = self.nodes[slot]
+                .model
+                .deliver_with_power(t, &meta, position);
             rx.push(AirRx {
                 slot,
                 mw: mw(dbm),
@@ -604,33 +706,45 @@ impl Medium {
             let ch = self.channel.as_ref().expect("channel model");
             ch.air_base + ch.air.len() as u64
         };
-        // The active transmit-only nodes within the cut-off sense it too.
-        let nodes = &self.nodes;
+        // The active transmit-only nodes within the cut-off sense it too,
+        // in the order they woke.
+        let (cx, cy) = self.cell_of(&meta.position);
+        let (positions, config) = (&self.positions, &self.config);
         let ch = self.channel.as_mut().expect("channel model");
         let mut resting = Vec::new();
         let cos_tx = meta.position.lat_deg.to_radians().cos();
-        for k in 0..ch.active.len() {
-            let slot = ch.active[k];
-            if Some(slot) == sender {
+        let mut near = std::mem::take(&mut ch.scratch.near);
+        near.clear();
+        for cell in (-1..=1).flat_map(|dx| (-1..=1).map(move |dy| (cx + dx, cy + dy))) {
+            let Some(members) = ch.active.get(&cell) else {
                 continue;
+            };
+            for &slot in members {
+                if Some(slot) == sender {
+                    continue;
+                }
+                let position = &positions[slot];
+                if !maybe_within(
+                    &meta.position,
+                    cos_tx,
+                    position,
+                    cutoff + DISTANCE_EPSILON_M,
+                ) {
+                    continue;
+                }
+                let d = meta.position.distance_m(position);
+                if d <= cutoff + DISTANCE_EPSILON_M {
+                    near.push((ch.macs[slot].woke, slot, d));
+                }
             }
-            let node = &nodes[slot];
-            if !maybe_within(
-                &meta.position,
-                cos_tx,
-                &node.position,
-                cutoff + DISTANCE_EPSILON_M,
-            ) {
-                continue;
-            }
-            let d = meta.position.distance_m(&node.position);
-            if d > cutoff + DISTANCE_EPSILON_M {
-                continue;
-            }
-            let dbm = mean_rx_power_dbm(node.model.config(), meta.tx_power_dbm, d);
+        }
+        near.sort_unstable_by_key(|e| e.0);
+        for &(_, slot, d) in &near {
+            let dbm = mean_rx_power_dbm(config, meta.tx_power_dbm, d);
             let mac = &mut ch.macs[slot];
             let (p, pre) = (mw(dbm), dbm >= cca);
             mac.sensing.push((id, p, pre));
+            sensed_by.push(slot);
             mac.on_air += 1;
             mac.sensed_mw += p;
             mac.preambles += u32::from(pre);
@@ -639,9 +753,7 @@ impl Medium {
                 resting.push(slot);
             }
         }
-        for slot in resting {
-            ch.rest(slot);
-        }
+        ch.scratch.near = near;
         let p = &ch.params;
         let (lock_on, detect_mw, detect_snr, noise) =
             (p.lock_on, p.detect_mw, p.detect_snr, p.noise_mw);
@@ -671,7 +783,11 @@ impl Medium {
             start: t,
             end,
             rx,
+            sensed_by,
         });
+        for slot in resting {
+            ch.rest(slot);
+        }
         ch.order += 1;
         ch.events.push(Reverse((end, END, ch.order, id, 0)));
     }
@@ -693,8 +809,8 @@ impl Medium {
             mac.preambles -= u32::from(preamble);
             ch.update_busy(slot, t);
         }
-        for k in 0..ch.active.len() {
-            let slot = ch.active[k];
+        let sensed_by = std::mem::take(&mut ch.air[i].sensed_by);
+        for &slot in &sensed_by {
             let mac = &mut ch.macs[slot];
             let Some(j) = mac.sensing.iter().position(|e| e.0 == id) else {
                 continue;
@@ -705,6 +821,7 @@ impl Medium {
             mac.preambles -= u32::from(preamble);
             ch.update_busy(slot, t);
         }
+        ch.scratch.sensed_by.push(recycled(sensed_by));
         if sender != usize::MAX {
             let b = ch.draw_backoff(sender);
             let mac = &mut ch.macs[sender];
@@ -712,15 +829,24 @@ impl Medium {
             mac.backoff = Some(b);
             ch.update_busy(sender, t);
         }
-        // The frames that overlapped this one in time.
-        let overlapping: Vec<usize> = (0..ch.air.len())
-            .filter(|&j| j != i && ch.air[j].start < t && ch.air[j].end > t0)
-            .collect();
+        // The frames that overlapped this one in time, if a receiver needs
+        // them (most frames along a long road reach no listening node).
+        let mut overlapping = std::mem::take(&mut ch.scratch.overlapping);
+        overlapping.clear();
+        if ch.air[i]
+            .rx
+            .iter()
+            .any(|r| matches!(r.prelim, Delivery::Deliver { .. }))
+        {
+            overlapping.extend(
+                (0..ch.air.len()).filter(|&j| j != i && ch.air[j].start < t && ch.air[j].end > t0),
+            );
+        }
         let noise = ch.params.noise_mw;
         let capture = ch.params.capture;
         let air = &ch.air[i];
         let mut decided: Vec<Verdict> = Vec::with_capacity(air.rx.len());
-        let mut interferers: Vec<(u64, u64, f64)> = Vec::with_capacity(overlapping.len());
+        let mut interferers = std::mem::take(&mut ch.scratch.interferers);
         for r in &air.rx {
             let Delivery::Deliver { at, rx_power_dbm } = r.prelim else {
                 if let Delivery::Drop(reason) = r.prelim {
@@ -753,6 +879,8 @@ impl Medium {
             decided.push((r.slot, Ok((at, rx_power_dbm.unwrap_or(f64::NAN)))));
         }
         let (meta, wsm) = (air.meta, air.wsm.clone());
+        ch.scratch.overlapping = overlapping;
+        ch.scratch.interferers = interferers;
         if let Some((wtx, wrx)) = self.watch {
             if meta.sender == wtx {
                 if let Some(&wslot) = self.index.get(&wrx) {
@@ -771,7 +899,10 @@ impl Medium {
             .front()
             .is_some_and(|a| a.end.micros() <= horizon && a.end <= t)
         {
-            ch.air.pop_front();
+            if let Some(old) = ch.air.pop_front() {
+                // (Its `sensed_by` went back at its end.)
+                ch.scratch.rx.push(recycled(old.rx));
+            }
             ch.air_base += 1;
         }
         let size = HEADER_LEN + wsm.len();
