@@ -285,20 +285,16 @@ impl BackgroundVehicle {
     /// the ego's header and road checks.
     fn take_queue(&mut self, now: Instant, sender: u32, q: &QueueWarning) {
         let here = self.position();
-        let now_s = now.saturating_since(self.epoch).as_secs_f64();
-        let epoch_ms = (self.epoch.micros() / 1000) as i64;
-        let road = &self.road;
+        let (epoch, road) = (self.epoch, &self.road);
         let Some(f) = self.dsh.as_mut() else {
             return;
         };
         let reports = check_header(now, &q.header, &here, MAX_FUTURE_S).and_then(|timed| {
-            // As the ego: never fresher than its arrival.
-            let generated_s = ((timed.generated_ms - epoch_ms) as f64 / 1000.0).min(now_s);
             queue_reports(
                 road,
                 u64::from(sender),
                 sender,
-                generated_s,
+                timed.generated_s(epoch, now),
                 f64::from(q.header.validity_s),
                 &q.queues,
             )

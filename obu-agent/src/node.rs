@@ -248,23 +248,14 @@ impl ObuNode {
             return Err(DropReason::Duplicate);
         }
         let reports = match queues {
-            Some(queues) => {
-                // A timestamp ahead of ours (within the skew tolerated) is
-                // taken as "now": a report is never fresher than its
-                // arrival, so a forged or skewed future timestamp cannot win
-                // fusion's freshness window over the genuine reports.
-                let generated_s =
-                    ((timed.generated_ms - (self.p.epoch.micros() / 1000) as i64) as f64 / 1000.0)
-                        .min(self.scenario_s(now));
-                queue_reports(
-                    &self.p.road,
-                    principal,
-                    sender,
-                    generated_s,
-                    f64::from(header.validity_s),
-                    queues,
-                )?
-            }
+            Some(queues) => queue_reports(
+                &self.p.road,
+                principal,
+                sender,
+                timed.generated_s(self.p.epoch, now),
+                f64::from(header.validity_s),
+                queues,
+            )?,
             None => Vec::new(),
         };
         if !reports.is_empty() && !self.consistency.check(self.scenario_s(now), &reports) {

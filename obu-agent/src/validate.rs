@@ -28,6 +28,18 @@ pub(crate) struct Timed {
     pub age_s: f64,
 }
 
+impl Timed {
+    /// The generation time in scenario seconds (from `epoch`), never later
+    /// than `now`: a report is never fresher than its arrival, so a forged
+    /// or skewed future timestamp (within the skew tolerated) cannot win
+    /// fusion's freshness window over the genuine reports.
+    pub fn generated_s(&self, epoch: Instant, now: Instant) -> f64 {
+        let epoch_ms = (epoch.micros() / 1000) as i64;
+        ((self.generated_ms - epoch_ms) as f64 / 1000.0)
+            .min(now.saturating_since(epoch).as_secs_f64())
+    }
+}
+
 /// Timestamp (not in the future, not older than its validity) and sender
 /// distance from `here`.
 pub(crate) fn check_header(

@@ -103,9 +103,17 @@ struct Due {
 #[derive(Debug)]
 struct Node {
     id: NodeId,
-    cell: Cell,
     model: RadioModel,
     pending: DeliveryQueue<Due>,
+}
+
+/// Where a node is, and whether it listens: apart from [`Node`], so that
+/// what every frame and every move reads of many nodes is a few octets each
+/// (a 10,000-car road's nodes do not fit a cache; these do).
+#[derive(Debug, Clone, Copy)]
+struct Placed {
+    position: GeoPos,
+    cell: Cell,
     /// Frames are offered to it ([`Medium::add_transmit_only`] if not).
     listens: bool,
 }
@@ -178,9 +186,8 @@ pub struct Medium {
     /// a neighbour).
     cell_m: Option<f64>,
     nodes: Vec<Node>,
-    /// Each node's position, by slot: apart from [`Node`], so the channel
-    /// model's scans over many nodes read 24 octets each, not a whole node.
-    positions: Vec<GeoPos>,
+    /// Each node's place, by slot.
+    placed: Vec<Placed>,
     index: HashMap<NodeId, usize, BuildHasherDefault<CellHasher>>,
     grid: CellMap<Vec<usize>>,
     /// The same for the nodes that listen.
@@ -227,7 +234,7 @@ impl Medium {
             limits: QueueLimits::default(),
             cell_m: (range.is_finite() && range > 0.0).then_some(range),
             nodes: Vec::new(),
-            positions: Vec::new(),
+            placed: Vec::new(),
             index: HashMap::default(),
             grid: CellMap::default(),
             listening: CellMap::default(),
@@ -286,13 +293,15 @@ impl Medium {
         let model = RadioModel::new(&self.config, self.seed, id, self.epoch)?;
         let cell = self.cell_of(&position);
         let slot = self.nodes.len();
-        self.positions.push(position);
+        self.placed.push(Placed {
+            position,
+            cell,
+            listens,
+        });
         self.nodes.push(Node {
             id,
-            cell,
             model,
             pending: DeliveryQueue::new(self.limits),
-            listens,
         });
         self.index.insert(id, slot);
         self.grid.entry(cell).or_default().push(slot);
@@ -310,9 +319,9 @@ impl Medium {
     pub fn set_position(&mut self, id: NodeId, position: GeoPos) -> Result<(), MediumError> {
         let slot = *self.index.get(&id).ok_or(MediumError::UnknownNode(id))?;
         let cell = self.cell_of(&position);
-        let old = self.nodes[slot].cell;
+        let old = self.placed[slot].cell;
         if old != cell {
-            let grids = if self.nodes[slot].listens {
+            let grids = if self.placed[slot].listens {
                 [Some(&mut self.grid), Some(&mut self.listening)]
             } else {
                 [Some(&mut self.grid), None]
@@ -323,18 +332,18 @@ impl Medium {
                 }
                 grid.entry(cell).or_default().push(slot);
             }
-            self.nodes[slot].cell = cell;
+            self.placed[slot].cell = cell;
             if let Some(ch) = &mut self.channel {
                 ch.moved(slot, cell);
             }
         }
-        self.positions[slot] = position;
+        self.placed[slot].position = position;
         Ok(())
     }
 
     /// A node's current position.
     pub fn position(&self, id: NodeId) -> Option<GeoPos> {
-        self.index.get(&id).map(|s| self.positions[*s])
+        self.index.get(&id).map(|s| self.placed[*s].position)
     }
 
     /// The slots of the nodes (of the listening nodes only, if
@@ -358,7 +367,7 @@ impl Medium {
             }
         } else {
             candidates
-                .extend((0..self.nodes.len()).filter(|&s| !listening || self.nodes[s].listens));
+                .extend((0..self.nodes.len()).filter(|&s| !listening || self.placed[s].listens));
         }
         candidates.sort_unstable();
         candidates
@@ -443,7 +452,7 @@ impl Medium {
         self.stats.transmitted += 1;
         let candidates = self.candidates(&meta.position, true);
         let others =
-            self.listeners - usize::from(sender_slot.is_some_and(|s| self.nodes[s].listens));
+            self.listeners - usize::from(sender_slot.is_some_and(|s| self.placed[s].listens));
         let offered = candidates
             .iter()
             .filter(|s| Some(**s) != sender_slot)
@@ -463,7 +472,7 @@ impl Medium {
             }
             self.stats.considered += 1;
             let node = &mut self.nodes[rx];
-            match node.model.deliver(now, meta, &self.positions[rx]) {
+            match node.model.deliver(now, meta, &self.placed[rx].position) {
                 Delivery::Deliver { at, rx_power_dbm } => {
                     self.push_due(rx, slot, at, rx_power_dbm, size, &mut evicted);
                     scheduled += 1;

@@ -273,14 +273,88 @@ pub fn parse_wsm_secured(
             None,
         ),
     };
-    let wire = v2x_codec::decode_frame(frame)?;
-    let message = Message::from_wire(&wire)?;
+    let message = decode_memoized(frame)?;
     Ok(Received {
         psid: unwrapped.wsmp.psid,
         security,
         signer,
         generated,
         message,
+    })
+}
+
+/// Frames of at most this many octets are memoized by [`decode_memoized`].
+const MEMO_MAX_LEN: usize = 2048;
+/// How many frames [`decode_memoized`] remembers per thread.
+const MEMO_ENTRIES: usize = 64;
+
+/// The frames decoded lately on this thread, and what each decoded to.
+#[derive(Default)]
+struct DecodeMemo {
+    /// A hash of each entry's octets, scanned first.
+    hashes: Vec<u64>,
+    entries: Vec<(Vec<u8>, Result<Message, DropReason>)>,
+    next: usize,
+}
+
+thread_local! {
+    static DECODED: std::cell::RefCell<DecodeMemo> = std::cell::RefCell::default();
+}
+
+/// A multiply-rotate hash of `octets`, eight at a time (FxHash's step).
+fn octets_hash(octets: &[u8]) -> u64 {
+    let mut h = octets.len() as u64;
+    for chunk in octets.chunks(8) {
+        let mut word = [0u8; 8];
+        word[..chunk.len()].copy_from_slice(chunk);
+        h = (h.rotate_left(5) ^ u64::from_le_bytes(word)).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
+    }
+    h
+}
+
+/// A MessageFrame's octets decoded to the domain message, remembering the
+/// last [`MEMO_ENTRIES`] frames decoded on this thread (issue 17: decode each
+/// transmission once, not once per receiver). In process the medium hands a
+/// transmission to all its receivers within the link's latency and jitter,
+/// so the RSU, the ego and the UAV decode it once between them (the
+/// background cars share theirs in `v2x-sim`'s world). Decoding is a pure
+/// function of the octets, so a remembered result is what decoding again
+/// would give (a hash match is confirmed on the octets); memory is bounded
+/// by the entries and [`MEMO_MAX_LEN`].
+fn decode_memoized(frame: &[u8]) -> Result<Message, DropReason> {
+    fn decode(frame: &[u8]) -> Result<Message, DropReason> {
+        let wire = v2x_codec::decode_frame(frame)?;
+        Ok(Message::from_wire(&wire)?)
+    }
+    if frame.len() > MEMO_MAX_LEN {
+        return decode(frame);
+    }
+    let hash = octets_hash(frame);
+    DECODED.with(|memo| {
+        let mut memo = memo.borrow_mut();
+        let memo = &mut *memo;
+        let known = memo
+            .hashes
+            .iter()
+            .zip(&memo.entries)
+            .find(|(h, (b, _))| **h == hash && b.as_slice() == frame);
+        if let Some((_, (_, known))) = known {
+            return known.clone();
+        }
+        let result = decode(frame);
+        if memo.entries.len() < MEMO_ENTRIES {
+            memo.hashes.push(hash);
+            memo.entries.push((frame.to_vec(), result.clone()));
+        } else {
+            let k = memo.next;
+            memo.next = (k + 1) % MEMO_ENTRIES;
+            memo.hashes[k] = hash;
+            let entry = &mut memo.entries[k];
+            entry.0.clear();
+            entry.0.extend_from_slice(frame);
+            entry.1 = result.clone();
+        }
+        result
     })
 }
 
@@ -319,6 +393,49 @@ mod tests {
             .unwrap_err()
             .name()
             .starts_with("framing_"));
+    }
+
+    #[test]
+    fn memoized_decoding_gives_what_decoding_gives() {
+        // A real BSM and 300 one-bit variants of it (some decode, some are
+        // refused), each decoded again within and beyond the memo's reach:
+        // the result is always the uncached decoding's.
+        let bsm = hex::decode(
+            "001425067C0EB5842562E66E8A2B9EA6C96408B97FFFFFFF900027D9637D07D0007FFF8000640FA0",
+        )
+        .unwrap();
+        let direct = |f: &[u8]| -> Result<Message, DropReason> {
+            let wire = v2x_codec::decode_frame(f)?;
+            Ok(Message::from_wire(&wire)?)
+        };
+        let frames: Vec<Vec<u8>> = (0..300)
+            .map(|k| {
+                let mut f = bsm.clone();
+                let bit = k * 7 % (f.len() * 8);
+                f[bit / 8] ^= 0x80 >> (bit % 8);
+                f
+            })
+            .collect();
+        let order = (0..300)
+            .chain((0..300).rev())
+            .chain((0..300).map(|k| k / 4));
+        let (mut ok, mut refused) = (0, 0);
+        for k in order {
+            let f = &frames[k];
+            let got = decode_memoized(f);
+            assert_eq!(got, direct(f), "variant {k}");
+            if got.is_ok() {
+                ok += 1;
+            } else {
+                refused += 1;
+            }
+        }
+        assert!(ok > 0 && refused > 0, "{ok} decoded, {refused} refused");
+        DECODED.with(|m| {
+            let m = m.borrow();
+            assert_eq!(m.entries.len(), MEMO_ENTRIES);
+            assert_eq!(m.hashes.len(), MEMO_ENTRIES);
+        });
     }
 
     #[test]

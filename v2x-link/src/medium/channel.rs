@@ -74,7 +74,7 @@ use crate::model::{channel_cutoff_m, mean_rx_power_dbm, Delivery, LossReason, DI
 use crate::node::Transmit;
 use crate::types::{GeoPos, Instant, NodeId, TxMeta};
 
-use super::{Cell, CellMap};
+use super::{Cell, CellMap, Placed};
 
 /// The channel's parameters, from `[link]`.
 #[derive(Debug)]
@@ -459,7 +459,7 @@ impl Medium {
             self.channel_on_air(None, now, now, tx);
             return;
         };
-        if !self.nodes[slot].listens
+        if !self.placed[slot].listens
             && !self.channel.as_ref().expect("channel model").macs[slot].active
         {
             self.channel_wake(slot, now);
@@ -505,8 +505,11 @@ impl Medium {
     /// cut-off, in event order (ends before starts at the same instant),
     /// as if it had sensed them all.
     fn channel_wake(&mut self, slot: usize, now: Instant) {
-        let pos = self.positions[slot];
-        let cell = self.nodes[slot].cell;
+        let Placed {
+            position: pos,
+            cell,
+            ..
+        } = self.placed[slot];
         let config = &self.config;
         let ch = self.channel.as_mut().expect("channel model");
         let (cutoff, cca, energy) = (ch.params.cutoff_m, ch.params.cca_dbm, ch.params.energy_mw);
@@ -682,7 +685,7 @@ impl Medium {
             if Some(slot) == sender {
                 continue;
             }
-            let position = &self.positions[slot];
+            let position = &self.placed[slot].position;
             if meta.position.distance_m(position) > cutoff + DISTANCE_EPSILON_M {
                 continue;
             }
@@ -697,7 +700,7 @@ impl Medium {
                 blocked: false,
             });
         }
-        let others = self.listeners - usize::from(sender.is_some_and(|s| self.nodes[s].listens));
+        let others = self.listeners - usize::from(sender.is_some_and(|s| self.placed[s].listens));
         self.stats
             .dropped
             .add_n(LinkDrop::BeyondCutoff, (others - rx.len()) as u64);
@@ -709,7 +712,7 @@ impl Medium {
         // The active transmit-only nodes within the cut-off sense it too,
         // in the order they woke.
         let (cx, cy) = self.cell_of(&meta.position);
-        let (positions, config) = (&self.positions, &self.config);
+        let (placed, config) = (&self.placed, &self.config);
         let ch = self.channel.as_mut().expect("channel model");
         let mut resting = Vec::new();
         let cos_tx = meta.position.lat_deg.to_radians().cos();
@@ -723,7 +726,7 @@ impl Medium {
                 if Some(slot) == sender {
                     continue;
                 }
-                let position = &positions[slot];
+                let position = &placed[slot].position;
                 if !maybe_within(
                     &meta.position,
                     cos_tx,
