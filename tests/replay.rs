@@ -152,10 +152,13 @@ fn replay_keeps_the_spacing_and_speed_2_halves_it() {
             println!("--speed {speed}: {limit} frames over {span:.3} s captured, spacing error p50 {p50:.3} ms, max {max:.3} ms, {within}/{} within 1 ms", errors.len());
             // Within 1 ms but for the odd interval when the replayer is held
             // back (another process on both cores, or the VM's scheduling: a
-            // clean CI run once had 4 of 199 at 1.0-1.2 ms): a scheduling delay
-            // moves one frame, never the schedule.
+            // clean CI run once had 4 of 199 at 1.0-1.2 ms, one beside a
+            // release build 10): a scheduling delay moves one frame (two
+            // intervals), never the schedule, which the median and the
+            // total span below check.
+            assert!(p50 <= 0.5, "--speed {speed}: median spacing error {p50} ms");
             assert!(
-                within * 100 >= errors.len() * 95,
+                within * 100 >= errors.len() * 90,
                 "--speed {speed}: only {within} of {} intervals within 1 ms",
                 errors.len()
             );

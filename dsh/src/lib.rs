@@ -16,9 +16,11 @@
 //!   controller and actuator lag, and the human driver used for the no-DSH baseline and
 //!   the fallback.
 //! - [`metrics`] and [`fuel`]: comfort, safety and fuel figures of a run (VT-Micro).
+//! - [`follow`]: the speed commands of a vehicle a traffic simulation drives (SUMO's).
 //! - [`sim`]: a deterministic closed loop on virtual time with ideal information.
 
 pub mod driver;
+pub mod follow;
 pub mod fuel;
 pub mod metrics;
 pub mod planner;
@@ -27,6 +29,7 @@ pub mod sim;
 pub mod vehicle;
 
 pub use driver::{Driver, DriverParams};
+pub use follow::{FollowStats, Follower, SpeedCommand};
 pub use metrics::Metrics;
 pub use planner::{Activation, DshParams, Guidance, Phase, Planner, QueueReport};
 pub use profile::{Plan, Profile, ProfileParams, QueueGeometry};

@@ -95,15 +95,21 @@ pub struct MetricSample {
     pub jerk_mps3: f64,
     /// Time step (s).
     pub dt_s: f64,
-    /// True BOQ (m).
+    /// True BOQ (m); [`f64::INFINITY`] while there is no queue (a
+    /// traffic simulation's, [`EgoLoop::step_driven`](crate::EgoLoop::step_driven)).
     pub boq_m: f64,
-    /// True FOQ (m).
+    /// True FOQ (m); [`f64::INFINITY`] while there is no queue.
     pub foq_m: f64,
     /// True queue speed (m/s).
     pub v_q_mps: f64,
 }
 
 impl MetricsRecorder {
+    /// Whether no sample was pushed yet.
+    pub fn is_empty(&self) -> bool {
+        self.n == 0
+    }
+
     /// Adds a sample.
     pub fn push(&mut self, s: &MetricSample) {
         self.n += 1;
@@ -123,7 +129,7 @@ impl MetricsRecorder {
             if gap <= 0.0 {
                 self.boq = Some((s.t_s, s.v_mps));
                 self.v_q = s.v_q_mps;
-            } else if s.v_mps - s.v_q_mps > TTC_MIN_CLOSING_MPS {
+            } else if gap.is_finite() && s.v_mps - s.v_q_mps > TTC_MIN_CLOSING_MPS {
                 let ttc = gap / (s.v_mps - s.v_q_mps);
                 self.min_ttc = Some(self.min_ttc.map_or(ttc, |m: f64| m.min(ttc)));
             }
@@ -204,5 +210,22 @@ mod tests {
         assert_eq!(m.speed_at_boq_mps, Some(6.0));
         assert_eq!(m.speed_excess_at_boq_mps, Some(1.0));
         assert_eq!(m.queue_exit_time_s, Some(4.0));
+    }
+
+    #[test]
+    fn no_queue_scores_no_ttc_boq_or_exit() {
+        let mut r = MetricsRecorder::default();
+        for i in 0..5 {
+            r.push(&MetricSample {
+                boq_m: f64::INFINITY,
+                foq_m: f64::INFINITY,
+                ..sample(f64::from(i), f64::from(i) * 20.0, 20.0, 0.0)
+            });
+        }
+        let m = r.finish("none", None);
+        assert_eq!(
+            (m.min_ttc_s, m.boq_time_s, m.queue_exit_time_s),
+            (None, None, None)
+        );
     }
 }

@@ -222,6 +222,64 @@ impl EgoLoop {
         sample
     }
 
+    /// One control step at time `t_s` of a car that a traffic simulation
+    /// drives (the ego as one of SUMO's vehicles, issue 18): its state `st`
+    /// comes from the simulation, the planner plans from it, and the
+    /// sample and metrics are recorded at `t_s` against `truth`, the
+    /// simulation's own queue (`None`: it has none now). The vehicle model
+    /// and the driver are not used: the simulation's car-following drives,
+    /// and the guidance returned is for it ([`crate::Follower`]). Jerk is
+    /// the change of `st.a_mps2` since the last step over `dt`; the
+    /// sample's reference speed is the advisory, or `st.v_mps` while the
+    /// simulation drives.
+    pub fn step_driven(
+        &mut self,
+        t_s: f64,
+        st: crate::VehicleState,
+        truth: Option<&QueueTruth>,
+    ) -> (Sample, Guidance) {
+        self.jerk = if self.rec.is_empty() {
+            0.0
+        } else {
+            (st.a_mps2 - self.vehicle.state.a_mps2) / self.dt_s
+        };
+        self.vehicle.state = st;
+        let (back, front, v_q) = truth.map_or((f64::INFINITY, f64::INFINITY, 0.0), |q| {
+            (q.back_at(t_s), q.front_at(t_s), q.speed_mps)
+        });
+        let was_active = self.planner.activation().is_some();
+        let guidance = self.planner.update(t_s, st.d_m, st.v_mps);
+        if !was_active && self.planner.activation().is_some() {
+            self.activation_distance = back.is_finite().then_some(back - st.d_m);
+        }
+        let v_ref = match guidance {
+            Guidance::Advisory { v_ref } => v_ref,
+            Guidance::Driver => st.v_mps,
+        };
+        let sample = Sample {
+            t_s,
+            d_m: st.d_m,
+            v_mps: st.v_mps,
+            a_mps2: st.a_mps2,
+            jerk_mps3: self.jerk,
+            v_ref_mps: v_ref,
+            phase: self.planner.phase(),
+            true_back_m: back,
+        };
+        self.rec.push(&MetricSample {
+            t_s,
+            d_m: st.d_m,
+            v_mps: st.v_mps,
+            a_mps2: st.a_mps2,
+            jerk_mps3: self.jerk,
+            dt_s: self.dt_s,
+            boq_m: back,
+            foq_m: front,
+            v_q_mps: v_q,
+        });
+        (sample, guidance)
+    }
+
     /// The metrics of the run; `travel_time_s` is when the car passed the section's end.
     pub fn finish(&self, travel_time_s: Option<f64>) -> (Metrics, Option<Activation>) {
         let activation = self.planner.activation();

@@ -61,11 +61,17 @@ pub struct CommonArgs {
 impl CommonArgs {
     /// Loads the scenario with the overrides. A scenario on ideal
     /// information (`link.model = "ideal"`) is refused: an emulator process
-    /// is on the emulated link by definition.
+    /// is on the emulated link by definition; so is one whose ego SUMO
+    /// drives (`ego.engine = "sumo"`).
     pub fn load(&self) -> anyhow::Result<Scenario> {
         let scenario = Scenario::load(&self.scenario, &self.set)?;
         if scenario.link.model == v2x_scenario::LinkModel::Ideal {
             anyhow::bail!("link.model: {}", v2x_link::model::IDEAL_HAS_NO_RADIO);
+        }
+        if scenario.ego.engine == v2x_scenario::EgoEngine::Sumo {
+            anyhow::bail!(
+                "ego.engine = \"sumo\": SUMO drives the ego only in the in-process run (v2x run)"
+            );
         }
         Ok(scenario)
     }

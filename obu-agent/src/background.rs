@@ -109,34 +109,20 @@ impl DshStats {
     }
 }
 
-/// What a DSH-equipped car asks of the traffic simulation that drives it.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum SpeedCommand {
-    /// Hold this speed (m/s): the advisory.
-    Set(f64),
-    /// No plan holds: back to the simulation's own driver model.
-    Release,
-}
-
-/// A car faster than the advisory in force by more than this (m/s) did not
-/// follow it ([`DshStats::over_advisory_steps`]).
-pub const OVER_ADVISORY_MPS: f64 = 1.0;
-
-/// Advisories closer than this (m/s) to the one in force are not sent
-/// again: TraCI round trips cost more than a centimetre per second.
-const COMMAND_RESOLUTION_MPS: f64 = 0.05;
+pub use dsh::follow::{SpeedCommand, OVER_ADVISORY_MPS};
 
 /// A background car's DSH (issue 18, `traffic.dsh_share`): the ego's
 /// planner, fed with the queue reports the car hears after the ego's
 /// header and road checks (not its signature verification: background
 /// cars verify nothing, nor its multi-source confirmation), whose advisory
 /// on the approach to the queue the runner applies
-/// ([`BackgroundVehicle::dsh_command`]).
+/// ([`BackgroundVehicle::dsh_command`], [`dsh::Follower`]).
 #[derive(Debug)]
 struct DshFollower {
     planner: dsh::Planner,
-    /// The speed in force (`None`: the driver model drives).
-    in_force: Option<f64>,
+    follow: dsh::Follower,
+    /// Reports taken and refused (the rest of [`DshStats`] comes from the
+    /// planner and `follow`).
     stats: DshStats,
 }
 /// A background car.
@@ -220,11 +206,8 @@ impl BackgroundVehicle {
     pub fn with_dsh(mut self, profile: dsh::Profile, params: dsh::DshParams) -> Self {
         self.dsh = Some(DshFollower {
             planner: dsh::Planner::new(profile, params, self.road.speed_limit_mps),
-            in_force: None,
-            stats: DshStats {
-                cars: 1,
-                ..DshStats::default()
-            },
+            follow: dsh::Follower::default(),
+            stats: DshStats::default(),
         });
         self
     }
@@ -245,40 +228,8 @@ impl BackgroundVehicle {
         let now_s = now.saturating_since(self.epoch).as_secs_f64();
         let parked = self.parked;
         let f = self.dsh.as_mut().filter(|_| !parked)?;
-        if f.in_force
-            .is_some_and(|v_cmd| v > v_cmd + OVER_ADVISORY_MPS)
-        {
-            f.stats.over_advisory_steps += 1;
-        }
         let guidance = f.planner.update(now_s, d, v);
-        // Only on the approach: in the queue and after it the vehicle drives
-        // as the traffic around it does. There the advisory is the queue's
-        // reported speed and then the recovery profile, and SUMO's setSpeed
-        // caps a vehicle at it even when the queue ahead discharges faster
-        // (with every vehicle capped through queue and recovery, the
-        // bottleneck passed 1293 veh/h instead of 2508).
-        let guidance = match f.planner.phase() {
-            dsh::Phase::Approach => guidance,
-            _ => dsh::Guidance::Driver,
-        };
-        match (guidance, f.in_force) {
-            (dsh::Guidance::Advisory { v_ref }, in_force) => {
-                f.stats.advised_steps += 1;
-                let v_ref = v_ref.max(0.0);
-                if in_force.is_some_and(|v| (v - v_ref).abs() < COMMAND_RESOLUTION_MPS) {
-                    return None;
-                }
-                f.in_force = Some(v_ref);
-                f.stats.commands += 1;
-                Some(SpeedCommand::Set(v_ref))
-            }
-            (dsh::Guidance::Driver, Some(_)) => {
-                f.in_force = None;
-                f.stats.commands += 1;
-                Some(SpeedCommand::Release)
-            }
-            (dsh::Guidance::Driver, None) => None,
-        }
+        f.follow.command(f.planner.phase(), guidance, v)
     }
 
     /// A queue message heard at `now` from `sender`, into the planner after
@@ -399,9 +350,16 @@ impl BackgroundVehicle {
     pub fn stats(&self) -> BackgroundStats {
         let mut s = self.stats.clone();
         s.congestion = self.cc.as_ref().map(|cc| cc.stats().clone());
-        s.dsh = self.dsh.as_ref().map(|f| DshStats {
-            activated: u64::from(f.planner.activation().is_some()),
-            ..f.stats.clone()
+        s.dsh = self.dsh.as_ref().map(|f| {
+            let follow = f.follow.stats();
+            DshStats {
+                cars: 1,
+                activated: u64::from(f.planner.activation().is_some()),
+                commands: follow.commands,
+                advised_steps: follow.advised_steps,
+                over_advisory_steps: follow.over_advisory_steps,
+                ..f.stats.clone()
+            }
         });
         s
     }

@@ -60,6 +60,9 @@ pub struct ObuParams {
     /// `[congestion] algorithm = "j2945_1"`: its BSMs' inter-transmit time
     /// and power follow SAE J2945/1, as the `[traffic]` cars' do.
     pub congestion: Option<J2945Params>,
+    /// Driven by a traffic simulation (`ego.engine = "sumo"`): no vehicle
+    /// model or driver of its own, [`ObuNode::drive`] each step.
+    pub driven: bool,
 }
 
 impl ObuParams {
@@ -84,6 +87,7 @@ impl ObuParams {
             bsm_interval: BSM_INTERVAL,
             congestion: (scenario.congestion.algorithm == CongestionAlgorithm::J2945_1)
                 .then(J2945Params::default),
+            driven: scenario.ego.engine == v2x_scenario::EgoEngine::Sumo,
         }
     }
 
@@ -144,6 +148,10 @@ pub struct ObuNode {
     inbound: Inbound,
     /// SAE J2945/1 congestion control of its BSMs, if it runs one.
     cc: Option<J2945>,
+    /// Driven ([`ObuParams::driven`]): the speed commands, and the
+    /// scenario time (s) it departed (the step before its first state).
+    follow: dsh::Follower,
+    departed_s: Option<f64>,
 }
 
 impl ObuNode {
@@ -174,6 +182,8 @@ impl ObuNode {
             outbound: Outbound::new(&params.security),
             inbound: Inbound::new(&params.security),
             cc: params.congestion.map(|c| J2945::new(c, epoch)),
+            follow: dsh::Follower::default(),
+            departed_s: None,
             p: params,
         }
     }
@@ -279,6 +289,54 @@ impl ObuNode {
             self.ego.handle_report(r);
         }
         Ok(())
+    }
+
+    /// A driven agent's step ([`ObuParams::driven`], the ego as one of
+    /// SUMO's vehicles): `state` is the simulation's after its step at
+    /// `now` (`None`: the vehicle is not on its road, not yet inserted or
+    /// gone), `truth` the simulation's queue then. Plans, records the
+    /// sample, and returns the speed command for the simulation, if one
+    /// must change ([`dsh::Follower`]). The run ends for it when it passes
+    /// the section's end (its travel time counted from its departure),
+    /// leaves the road, or the duration is reached. Not driven, or done:
+    /// nothing.
+    pub fn drive(
+        &mut self,
+        now: Instant,
+        state: Option<dsh::VehicleState>,
+        truth: Option<&QueueTruth>,
+    ) -> Option<dsh::SpeedCommand> {
+        if self.done || !self.p.driven {
+            return None;
+        }
+        let t = self.scenario_s(now);
+        let Some(st) = state else {
+            self.done = self.departed_s.is_some() || t >= self.p.sim.duration_s;
+            return None;
+        };
+        let departed = *self
+            .departed_s
+            .get_or_insert((t - self.p.sim.dt_s).max(0.0));
+        let (sample, guidance) = self.ego.step_driven(t, st, truth);
+        self.samples.push(sample);
+        let command = self
+            .follow
+            .command(self.ego.planner().phase(), guidance, st.v_mps);
+        if st.d_m >= self.p.sim.end_m {
+            self.travel_time_s = Some(t - departed);
+            self.done = true;
+        } else if t >= self.p.sim.duration_s {
+            self.done = true;
+        }
+        command
+    }
+
+    /// A driven agent's speed commands so far, and when it departed;
+    /// `None` when not driven.
+    pub fn driven_stats(&self) -> Option<(dsh::FollowStats, Option<f64>)> {
+        self.p
+            .driven
+            .then(|| (*self.follow.stats(), self.departed_s))
     }
 
     /// Whether it runs congestion control (and so wants the busy ratio).
@@ -423,18 +481,28 @@ impl Node for ObuNode {
     }
 
     fn poll_timeout(&self) -> Option<Instant> {
+        if self.p.driven {
+            return (!self.done).then_some(self.next_bsm);
+        }
         (!self.done).then(|| self.next_control.min(self.next_bsm))
     }
 
     fn handle_timeout(&mut self, now: Instant) {
         let mut steps = 0;
-        while !self.done && self.next_control <= now {
+        while !self.done && !self.p.driven && self.next_control <= now {
             self.control();
             steps += 1;
             if steps == MAX_CATCH_UP_STEPS && self.next_control <= now {
                 // The rest on the next call (poll_timeout is still due).
                 return;
             }
+        }
+        if self.p.driven && self.departed_s.is_none() {
+            // Not on the road yet: no BSMs.
+            while self.next_bsm <= now {
+                self.next_bsm = self.next_bsm + self.p.bsm_interval;
+            }
+            return;
         }
         if !self.done && self.next_bsm <= now {
             match self.send_bsm(now) {

@@ -23,6 +23,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         divisor: 1,
         end_s: seconds + 1.0,
         seed: 1,
+        warmup_s: 0.0,
+        ego: None,
     };
     let dir = tempfile::tempdir()?;
     let mut sumo = SumoTraffic::start_freeway(freeway, dir.path())?;

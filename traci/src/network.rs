@@ -16,6 +16,24 @@ use v2x_scenario::{Bottleneck, BottleneckKind, Scenario, TrafficEngine};
 /// The vehicle class the generated flow uses (and an incident disallows).
 pub const VEHICLE_CLASS: &str = "passenger";
 
+/// SUMO's id of the ego vehicle (`ego.engine = "sumo"`); the flow's are
+/// `f.<n>`.
+pub const EGO_VEHICLE_ID: &str = "ego";
+
+/// The generated vehicle type's length plus the gap it keeps standing (m):
+/// a follower's front stops this far behind a queued vehicle's front.
+pub const VEHICLE_SPACING_M: f64 = 7.5;
+
+/// The ego vehicle's departure (`ego.engine = "sumo"`), at the scenario's
+/// t = 0.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EgoDeparture {
+    /// Along the road (m), on the first edge.
+    pub along_m: f64,
+    /// Speed (m/s).
+    pub speed_mps: f64,
+}
+
 /// The freeway of one run, in the scenario's units.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Freeway {
@@ -41,6 +59,10 @@ pub struct Freeway {
     pub end_s: f64,
     /// SUMO's `--seed`.
     pub seed: u32,
+    /// SUMO seconds before the scenario's t = 0 (`traffic.warmup_s`).
+    pub warmup_s: f64,
+    /// The ego vehicle, when SUMO drives it.
+    pub ego: Option<EgoDeparture>,
 }
 
 /// One edge of the freeway.
@@ -122,14 +144,29 @@ impl Freeway {
             dt_s: scenario.run.dt_s,
             divisor: t.sumo_step_divisor(),
             // A margin past the run's end, so that SUMO is never the first to stop.
-            end_s: scenario.run.duration_s + 1.0,
+            end_s: t.warmup_s() + scenario.run.duration_s + 1.0,
             seed: (scenario.run.seed % (1 << 31)) as u32,
+            warmup_s: t.warmup_s(),
+            ego: (scenario.ego.engine == v2x_scenario::EgoEngine::Sumo).then_some(EgoDeparture {
+                along_m: scenario.ego.start_m,
+                speed_mps: scenario.ego.speed_mps,
+            }),
         })
     }
 
     /// SUMO's step length in whole milliseconds.
     pub fn step_ms(&self) -> u64 {
         (self.dt_s * 1000.0 / f64::from(self.divisor.max(1))).round() as u64
+    }
+
+    /// Scenario steps SUMO runs before t = 0: `warmup_s` in whole steps.
+    pub fn warmup_steps(&self) -> u64 {
+        (self.warmup_s / self.dt_s).round() as u64
+    }
+
+    /// SUMO's time at the scenario's t = 0 (s).
+    pub fn sumo_t0_s(&self) -> f64 {
+        self.warmup_steps() as f64 * self.dt_s
     }
 
     /// The edges, upstream first.
@@ -161,12 +198,13 @@ impl Freeway {
         }
     }
 
-    /// The lanes an incident closes, and when (s); none for a lane drop.
+    /// The lanes an incident closes, and when (SUMO's time, s); none for a
+    /// lane drop.
     pub fn incident(&self) -> Option<(f64, Vec<String>)> {
         let b = self.bottleneck.as_ref()?;
         (b.kind == BottleneckKind::Incident).then(|| {
             let lanes = (0..b.lanes_closed.unwrap_or(0)).map(|i| format!("e1_{i}"));
-            (b.start_s, lanes.collect())
+            (self.sumo_t0_s() + b.start_s, lanes.collect())
         })
     }
 
@@ -231,6 +269,16 @@ impl Freeway {
                 s,
                 r#"    <flow id="f" type="car" route="freeway" begin="0" end="{:.3}" vehsPerHour="{:.3}" departLane="free" departSpeed="max"/>"#,
                 self.end_s, self.demand_veh_per_h
+            );
+        }
+        if let Some(ego) = &self.ego {
+            // After the flow: SUMO wants a route file sorted by departure.
+            let _ = writeln!(
+                s,
+                r#"    <vehicle id="{EGO_VEHICLE_ID}" type="car" route="freeway" depart="{:.3}" departPos="{:.3}" departSpeed="{:.3}" departLane="best"/>"#,
+                self.sumo_t0_s(),
+                ego.along_m - self.from_m,
+                ego.speed_mps
             );
         }
         s + "</routes>\n"

@@ -4,7 +4,8 @@
 //! run's folder), and steps it `divisor` times per scenario step over
 //! TraCI, keeping each vehicle's state from variable subscriptions (new
 //! vehicles are subscribed as they depart, found through a subscription to
-//! the departed and arrived vehicle lists). Deterministic per seed: SUMO
+//! the departed and arrived vehicle lists), after `traffic.warmup_s` of
+//! SUMO's time before the scenario's t = 0. Deterministic per seed: SUMO
 //! gets `--seed` from `run.seed`, and the client sends the same commands in
 //! the same order each run. The child is killed by its PID when the
 //! `SumoTraffic` is dropped without [`SumoTraffic::close`].
@@ -192,6 +193,11 @@ impl SumoTraffic {
             ]))
         })?;
         sumo.apply_incident()?;
+        // The warm-up (`traffic.warmup_s`): SUMO's traffic before the
+        // scenario's t = 0.
+        for _ in 0..sumo.freeway.warmup_steps() {
+            sumo.step()?;
+        }
         Ok(sumo)
     }
 
@@ -254,6 +260,11 @@ impl SumoTraffic {
     /// The vehicles on the road after the last step, by id.
     pub fn vehicles(&self) -> impl Iterator<Item = &VehicleState> {
         self.vehicles.values()
+    }
+
+    /// One vehicle after the last step, if it is on the road.
+    pub fn vehicle(&self, id: &str) -> Option<&VehicleState> {
+        self.vehicles.get(id)
     }
 
     /// The number of vehicles on the road.

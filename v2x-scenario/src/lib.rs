@@ -26,8 +26,8 @@ pub use geometry::{LatLon, RoadGeometry};
 pub use overrides::{apply_set, SetError};
 pub use schema::{
     Bottleneck, BottleneckKind, Congestion, CongestionAlgorithm, Detection, DetectionSource,
-    DshTable, Ego, Gilbert, Jitter, LinkConfig, LinkModel, Outage, PairOverride, Queue, Road, Rsu,
-    Run, Scenario, Traffic, TrafficEngine, TrafficReceive, Uav, UavDetection,
+    DshTable, Ego, EgoEngine, Gilbert, Jitter, LinkConfig, LinkModel, Outage, PairOverride, Queue,
+    Road, Rsu, Run, Scenario, Traffic, TrafficEngine, TrafficReceive, Uav, UavDetection,
 };
 pub use security::{AttackKind, Attacker, SecurityMode, SecurityTable};
 pub use sends::{MessageKind, Sends};

@@ -197,6 +197,9 @@ pub fn check(s: &Scenario) -> Result<(), OutOfRange> {
         if let Some(p) = t.penetration {
             c.field("traffic.penetration", p, Range::closed(0.0, 1.0));
         }
+        if let Some(w) = t.warmup_s {
+            c.field("traffic.warmup_s", w, Range::closed(0.0, MAX_DURATION_S));
+        }
         if let Some(p) = t.dsh_share {
             c.field("traffic.dsh_share", p, Range::closed(0.0, 1.0));
         }

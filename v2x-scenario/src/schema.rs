@@ -207,6 +207,31 @@ pub struct Ego {
     pub start_m: f64,
     /// Speed (m/s); also the driver's set speed, capped at the limit.
     pub speed_mps: f64,
+    /// What drives it: the project's vehicle and driver models
+    /// (`"model"`, the default), or SUMO (`"sumo"`, issue 18: one of the
+    /// co-simulation's vehicles, departing at `start_m` and `speed_mps`
+    /// at t = 0, driven by SUMO's car-following and the DSH advisory
+    /// through `setSpeed`, scored against SUMO's queue; needs `[traffic]
+    /// engine = "sumo"`).
+    #[serde(default, skip_serializing_if = "EgoEngine::is_model")]
+    pub engine: EgoEngine,
+}
+
+/// What drives the ego vehicle (`ego.engine`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum EgoEngine {
+    /// [`dsh::Vehicle`] and [`dsh::Driver`].
+    #[default]
+    Model,
+    /// One of SUMO's vehicles.
+    Sumo,
+}
+
+impl EgoEngine {
+    fn is_model(&self) -> bool {
+        *self == EgoEngine::Model
+    }
 }
 
 /// The real queue; positions along the road at t = 0.
@@ -531,6 +556,12 @@ pub struct Traffic {
     /// of the bottleneck (or of `to_m` without one).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub boq_reference_m: Option<f64>,
+    /// SUMO: seconds SUMO runs before the scenario's t = 0 (rounded to
+    /// whole steps), so that the queue has formed when the run starts;
+    /// default 0. Scenario times (`bottleneck.start_s`, the ego's departure)
+    /// stay on the scenario's clock.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub warmup_s: Option<f64>,
 }
 
 /// What `[traffic]`'s cars do with the frames around them.
@@ -634,6 +665,11 @@ impl Traffic {
         self.dsh_share.unwrap_or(0.0)
     }
 
+    /// SUMO's warm-up before t = 0 (s, default 0).
+    pub fn warmup_s(&self) -> f64 {
+        self.warmup_s.unwrap_or(0.0)
+    }
+
     /// SUMO steps per scenario step (default 1).
     pub fn sumo_step_divisor(&self) -> u32 {
         self.sumo_step_divisor.unwrap_or(1)
@@ -662,6 +698,7 @@ impl Default for Traffic {
             penetration: None,
             dsh_share: None,
             boq_reference_m: None,
+            warmup_s: None,
         }
     }
 }

@@ -193,6 +193,9 @@ pub enum ScenarioError {
         /// The SUMO step (s).
         step_s: f64,
     },
+    /// `ego.engine = "sumo"` without what it needs.
+    #[error("ego.engine = \"sumo\" {0}")]
+    EgoSumo(String),
     /// A bad `[link]` value.
     #[error(transparent)]
     Link(#[from] v2x_link::config::ConfigError),
@@ -344,7 +347,53 @@ impl Scenario {
         self.link.validate()?;
         crate::ranges::check(self)?;
         self.check_congestion()?;
-        self.check_sumo()
+        self.check_sumo()?;
+        self.check_sumo_ego()
+    }
+
+    /// The ego as one of SUMO's vehicles: SUMO, an emulated link, a
+    /// departure on the freeway's first edge at no more than the limit,
+    /// and a scored section that ends on the freeway.
+    fn check_sumo_ego(&self) -> Result<(), ScenarioError> {
+        if self.ego.engine != crate::EgoEngine::Sumo {
+            return Ok(());
+        }
+        let err = |s: String| Err(ScenarioError::EgoSumo(s));
+        let Some((from_m, to_m)) = self.sumo_extent() else {
+            return err("needs [traffic] engine = \"sumo\"".into());
+        };
+        if self.link.model == LinkModel::Ideal {
+            return err(
+                "needs an emulated link (link.model other than \"ideal\"): the ideal-information \
+                 loop runs without SUMO"
+                    .into(),
+            );
+        }
+        let first_edge_end = self
+            .traffic
+            .as_ref()
+            .and_then(|t| t.bottleneck)
+            .map_or(to_m, |b| b.position_m);
+        let x = self.ego.start_m;
+        if !(x >= from_m && x < first_edge_end) {
+            return err(format!(
+                "departs on the freeway's first edge: ego.start_m ({x}) must be in \
+                 [traffic.from_m, the bottleneck or traffic.to_m) = [{from_m}, {first_edge_end})"
+            ));
+        }
+        if self.ego.speed_mps > self.road.speed_limit_mps {
+            return err(format!(
+                "departs at most at the speed limit: ego.speed_mps ({}) > road.speed_limit_mps ({})",
+                self.ego.speed_mps, self.road.speed_limit_mps
+            ));
+        }
+        if self.end_m() > to_m {
+            return err(format!(
+                "is scored on SUMO's road: the section's end ({}) must not be past traffic.to_m ({to_m})",
+                self.end_m()
+            ));
+        }
+        Ok(())
     }
 
     /// J2945/1 reads the channel busy ratio and the density of the cars
@@ -384,6 +433,7 @@ impl Scenario {
             ("penetration", t.penetration.is_some()),
             ("dsh_share", t.dsh_share.is_some()),
             ("boq_reference_m", t.boq_reference_m.is_some()),
+            ("warmup_s", t.warmup_s.is_some()),
         ];
         if t.engine == TrafficEngine::Platoon {
             if let Some((key, _)) = sumo_keys.iter().find(|(_, set)| *set) {
@@ -717,7 +767,28 @@ position_m = 1000.0
         );
         assert_eq!(d.sumo_extent(), Some((0.0, 2500.0)));
 
-        let cases: [(&[&str], &str); 14] = [
+        let cases: [(&[&str], &str); 20] = [
+            (
+                &["traffic.warmup_s=-5"],
+                "traffic.warmup_s = -5 is outside its allowed range [0, 86400]",
+            ),
+            (&["ego.engine=\"sumo\"", "link.model=\"ideal\""], "ego.engine = \"sumo\" needs an emulated link (link.model other than \"ideal\"): the ideal-information loop runs without SUMO"),
+            (
+                &["ego.engine=\"sumo\"", drop, "ego.start_m=2000"],
+                "ego.engine = \"sumo\" departs on the freeway's first edge: ego.start_m (2000) must be in [traffic.from_m, the bottleneck or traffic.to_m) = [0, 2000)",
+            ),
+            (
+                &["ego.engine=\"sumo\"", "traffic.from_m=100"],
+                "ego.engine = \"sumo\" departs on the freeway's first edge: ego.start_m (0) must be in [traffic.from_m, the bottleneck or traffic.to_m) = [100, 3000)",
+            ),
+            (
+                &["ego.engine=\"sumo\"", "ego.speed_mps=30"],
+                "ego.engine = \"sumo\" departs at most at the speed limit: ego.speed_mps (30) > road.speed_limit_mps (25)",
+            ),
+            (
+                &["ego.engine=\"sumo\"", "run.end_m=3500"],
+                "ego.engine = \"sumo\" is scored on SUMO's road: the section's end (3500) must not be past traffic.to_m (3000)",
+            ),
             (&["traffic.lanes=0"], "traffic.lanes = 0 is outside its allowed range [1, 8]"),
             (
                 &["traffic.dsh_share=-0.1"],
@@ -773,6 +844,13 @@ position_m = 1000.0
             let e = with(extra).expect_err(want);
             assert_eq!(e.to_string(), want, "{extra:?}");
         }
+        let ego = with(&["ego.engine=\"sumo\"", "traffic.warmup_s=60"]).unwrap();
+        assert_eq!(ego.ego.engine, crate::EgoEngine::Sumo);
+        assert_eq!(ego.traffic.as_ref().unwrap().warmup_s(), 60.0);
+        assert_eq!(
+            load(&["ego.engine=\"sumo\""]).unwrap_err().to_string(),
+            "ego.engine = \"sumo\" needs [traffic] engine = \"sumo\""
+        );
         // SUMO keys without the SUMO engine.
         let e = load(&["traffic.lanes=2"]).unwrap_err();
         assert_eq!(

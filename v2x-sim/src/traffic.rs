@@ -10,7 +10,8 @@
 //! - Throughput at the bottleneck: vehicles whose front crossed its
 //!   position, (n − 1) per the time between the first and last crossing.
 //! - Travel time: from a vehicle's first step on the road to its last
-//!   (vehicles that left the road during the run).
+//!   (vehicles that left the road during the run; with a warm-up, not
+//!   those already on the road at the run's first step).
 //! - Speed standard deviation upstream of the queue: every vehicle in the
 //!   500 m upstream of SUMO's back of queue, pooled over the steps with one.
 //! - Hard braking: episodes of a vehicle's deceleration beyond
@@ -22,6 +23,7 @@ use std::collections::{BTreeMap, BTreeSet};
 
 use rsu_emulator::detect::{find_queue, DetectorParams, Observation};
 use serde::Serialize;
+use v2x_traci::network::VEHICLE_SPACING_M;
 use v2x_traci::VehicleState;
 
 /// Length upstream of the BOQ whose speeds make `upstream_speed_std_mps` (m).
@@ -75,6 +77,22 @@ pub struct TrafficReport {
     /// like the RSU's.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub uav_detection: Option<UavDetectionReport>,
+    /// The ego as one of SUMO's vehicles (`ego.engine = "sumo"`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ego: Option<TrafficEgo>,
+}
+
+/// `metrics.json` `traffic.ego`: the ego as one of SUMO's vehicles (its
+/// trajectory and DSH metrics are the run's own, at the top level, scored
+/// against SUMO's queue).
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct TrafficEgo {
+    /// When it departed (scenario s; the step before SUMO first had it on
+    /// the road), if it did.
+    pub departed_s: Option<f64>,
+    /// The speed commands its DSH sent SUMO.
+    #[serde(flatten)]
+    pub follow: dsh::FollowStats,
 }
 
 /// `metrics.json` `traffic.uav_detection`.
@@ -152,6 +170,9 @@ impl Moments {
 
 #[derive(Debug, Clone)]
 struct Seen {
+    /// On the road at the first step after a warm-up: its travel time is
+    /// not known.
+    partial: bool,
     first_s: f64,
     last_s: f64,
     along_m: f64,
@@ -167,6 +188,10 @@ pub struct TrafficMeter {
     reference_m: f64,
     free_flow_s: f64,
     dt_s: f64,
+    /// `traffic.warmup_s` > 0: SUMO's road is not empty at the first step.
+    warmed_up: bool,
+    /// The first step's time, once there was one.
+    first_step_s: Option<f64>,
     seen: BTreeMap<String, Seen>,
     rsu: Score,
     /// The UAV's id, camera footprint (m) and score.
@@ -203,6 +228,8 @@ impl TrafficMeter {
             reference_m,
             free_flow_s: (to_m - from_m) / scenario.road.speed_limit_mps.max(0.1),
             dt_s: scenario.run.dt_s,
+            warmed_up: t.warmup_s() > 0.0,
+            first_step_s: None,
             seen: BTreeMap::new(),
             rsu: Score::default(),
             uav: scenario
@@ -230,6 +257,7 @@ impl TrafficMeter {
         camera_detected: Option<(f64, f64)>,
     ) {
         let vehicles: Vec<&VehicleState> = vehicles.collect();
+        let first_step = *self.first_step_s.get_or_insert(t_s) == t_s;
         let mut present = BTreeSet::new();
         let hard = dsh::metrics::HARD_BRAKE_MPS2;
         for v in &vehicles {
@@ -255,6 +283,7 @@ impl TrafficMeter {
                     self.seen.insert(
                         v.id.clone(),
                         Seen {
+                            partial: first_step && self.warmed_up,
                             first_s: t_s,
                             last_s: t_s,
                             along_m: v.along_m,
@@ -271,7 +300,7 @@ impl TrafficMeter {
             .cloned()
             .collect();
         for id in gone {
-            if let Some(s) = self.seen.remove(&id) {
+            if let Some(s) = self.seen.remove(&id).filter(|s| !s.partial) {
                 self.travel.add(s.last_s - s.first_s + self.dt_s);
             }
         }
@@ -303,6 +332,56 @@ impl TrafficMeter {
         if let Some((_, _, score)) = &mut self.uav {
             score.step(t_s, camera_detected, truth);
         }
+    }
+
+    /// The queue vehicle `id` (the ego) meets, among `vehicles` without
+    /// it: of the clusters of queued vehicles (below the meter's speed,
+    /// gaps of at most its `max_gap_m`, at least `min_vehicles`), the back
+    /// of the most upstream one whose front is at or past `d_m` (the last
+    /// one's, when all are behind) less [`VEHICLE_SPACING_M`] (where a
+    /// follower's front stops behind the last queued vehicle's), the
+    /// front of the last one, and the mean speed of the vehicles between.
+    /// The ego's own truth: SUMO's queue at a lane drop comes in waves,
+    /// and the one to meet is the next ahead, not the one the detector's
+    /// rule finds walking up from the bottleneck.
+    pub fn queue_ahead(
+        &self,
+        vehicles: &[&VehicleState],
+        id: &str,
+        d_m: f64,
+    ) -> Option<dsh::QueueTruth> {
+        let p = &self.params;
+        let mut slow: Vec<f64> = vehicles
+            .iter()
+            .filter(|v| v.id != id && v.speed_mps < p.speed_threshold_mps)
+            .map(|v| v.along_m)
+            .collect();
+        slow.sort_by(f64::total_cmp);
+        // (back, front) of each cluster, upstream first.
+        let mut clusters: Vec<(f64, f64, usize)> = Vec::new();
+        for x in slow {
+            match clusters.last_mut() {
+                Some(c) if x - c.1 <= p.max_gap_m => {
+                    c.1 = x;
+                    c.2 += 1;
+                }
+                _ => clusters.push((x, x, 1)),
+            }
+        }
+        clusters.retain(|c| c.2 >= p.min_vehicles.max(1));
+        let last = *clusters.last()?;
+        let back = clusters.iter().find(|c| c.1 >= d_m).map_or(last.0, |c| c.0);
+        let inside: Vec<f64> = vehicles
+            .iter()
+            .filter(|v| v.id != id && v.along_m >= back && v.along_m <= last.1)
+            .map(|v| v.speed_mps)
+            .collect();
+        Some(dsh::QueueTruth {
+            back_m: back - VEHICLE_SPACING_M,
+            front_m: last.1,
+            speed_mps: inside.iter().sum::<f64>() / inside.len().max(1) as f64,
+            growth_mps: 0.0,
+        })
     }
 
     /// The report.
@@ -347,6 +426,7 @@ impl TrafficMeter {
                     boq_false_steps: score.false_steps,
                 }
             }),
+            ego: None,
         }
     }
 }
@@ -451,4 +531,61 @@ mod loop_tests {
         m.step(1, -1.0);
         assert_eq!(m.speed_mps(), None);
     }
+}
+
+#[cfg(test)]
+mod queue_ahead_tests {
+    use super::*;
+
+    fn car(id: &str, along_m: f64, speed_mps: f64) -> VehicleState {
+        VehicleState {
+            id: id.into(),
+            along_m,
+            lane: "e0_0".into(),
+            lane_index: 0,
+            speed_mps,
+            accel_mps2: 0.0,
+        }
+    }
+
+    #[test]
+    fn the_ego_meets_the_next_wave_ahead_and_leaves_past_the_last() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/sumo.toml");
+        let sc = v2x_scenario::Scenario::load(std::path::Path::new(path), &[]).unwrap();
+        let meter = TrafficMeter::new(&sc, Some((1, 10.0)));
+        // Two waves of queued cars (below 10 m/s, gaps within the
+        // detector's), free flow between them, one slow car alone, and the
+        // ego itself slow at 990 m (not counted).
+        let mut cars = vec![car("free", 500.0, 25.0), car("alone", 700.0, 3.0)];
+        cars.extend((0..4).map(|k| car(&format!("a{k}"), 1000.0 + 8.0 * f64::from(k), 2.0)));
+        cars.extend((0..5).map(|k| car(&format!("b{k}"), 1400.0 + 8.0 * f64::from(k), 4.0)));
+        cars.push(car("between", 1200.0, 20.0));
+        cars.push(car(EGO_VEHICLE, 990.0, 1.0));
+        let all: Vec<&VehicleState> = cars.iter().collect();
+        let q = |d_m: f64| meter.queue_ahead(&all, EGO_VEHICLE, d_m).unwrap();
+        // Upstream of both: the first wave's back, a spacing short of it;
+        // the front is the last wave's; the speed is of every car between.
+        let first = q(600.0);
+        assert_eq!(first.back_m, 1000.0 - VEHICLE_SPACING_M);
+        assert_eq!(first.front_m, 1432.0);
+        let mean = (4.0 * 2.0 + 5.0 * 4.0 + 20.0) / 10.0;
+        assert!(
+            (first.speed_mps - mean).abs() < 1e-12,
+            "{}",
+            first.speed_mps
+        );
+        // Inside the first wave: still its back (reached).
+        assert_eq!(q(1010.0).back_m, 1000.0 - VEHICLE_SPACING_M);
+        // Past it: the second wave's back.
+        assert_eq!(q(1100.0).back_m, 1400.0 - VEHICLE_SPACING_M);
+        // Past the last: the last wave, behind the ego (exited).
+        let past = q(1500.0);
+        assert!(past.back_m < 1500.0 && past.front_m < 1500.0);
+        // No queue without queued cars.
+        let free = [car("x", 100.0, 25.0)];
+        let free: Vec<&VehicleState> = free.iter().collect();
+        assert_eq!(meter.queue_ahead(&free, EGO_VEHICLE, 0.0), None);
+    }
+
+    const EGO_VEHICLE: &str = v2x_traci::network::EGO_VEHICLE_ID;
 }

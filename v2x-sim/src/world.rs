@@ -21,6 +21,13 @@
 //! SUMO's state, and the advisory speeds that changed go to SUMO as
 //! `setSpeed` commands (-1, back to SUMO's car-following, when no plan
 //! holds), all in one TraCI message.
+//!
+//! With `ego.engine = "sumo"` the ego is one of SUMO's vehicles too
+//! ([`EGO_VEHICLE_ID`], departing at the scenario's t = 0, after
+//! `traffic.warmup_s` of SUMO's traffic): after each SUMO step the agent
+//! takes SUMO's state ([`ObuNode::drive`]), plans against SUMO's queue
+//! without it, and its advisory goes to SUMO with the DSH cars' commands,
+//! by the same rule ([`dsh::Follower`]).
 
 use std::cmp::Reverse;
 use std::collections::{BTreeMap, BinaryHeap, HashMap};
@@ -33,11 +40,12 @@ use v2x_link::medium::MediumError;
 use v2x_link::pcap::{PcapError, PcapTap, WsmPcapWriter};
 use v2x_link::{GeoPos, Instant, Medium, MediumStats, Node, NodeId, RadioModel, Transmit};
 use v2x_scenario::{Scenario, TrafficReceive};
+use v2x_traci::network::EGO_VEHICLE_ID;
 
 use crate::attacker::{AttackerNode, AttackerReport};
 use crate::keys::{Keys, KeysError};
 use crate::report::SenderReport;
-use crate::traffic::{TrafficMeter, TrafficReport};
+use crate::traffic::{TrafficEgo, TrafficMeter, TrafficReport};
 
 /// Why a world could not be built.
 #[derive(Debug, thiserror::Error)]
@@ -92,6 +100,9 @@ struct SumoCars {
     by_id: HashMap<String, Option<usize>>,
     /// `traffic.dsh_share`.
     dsh_share: f64,
+    /// `ego.engine = "sumo"`: SUMO drives the ego
+    /// ([`v2x_traci::network::EGO_VEHICLE_ID`]).
+    drives_ego: bool,
     /// The profile DSH-equipped vehicles follow (the ego's).
     profile: Profile,
     /// The DSH-equipped vehicles on the road: SUMO id and index into
@@ -216,6 +227,7 @@ impl SumoCars {
             penetration: t.penetration(),
             by_id: HashMap::new(),
             dsh_share: t.dsh_share(),
+            drives_ego: scenario.ego.engine == v2x_scenario::EgoEngine::Sumo,
             profile,
             dsh_cars: Vec::new(),
             summary,
@@ -656,6 +668,9 @@ impl World {
         let traffic_table = s.scenario.traffic.clone().unwrap_or_default();
         let mut present = std::collections::HashSet::new();
         for v in s.sumo.vehicles() {
+            if s.drives_ego && v.id == EGO_VEHICLE_ID {
+                continue;
+            }
             present.insert(v.id.clone());
             let slot = match s.by_id.get(&v.id) {
                 Some(slot) => *slot,
@@ -732,7 +747,7 @@ impl World {
         // speed commands go to SUMO in one message before its next step.
         let traffic = &mut self.traffic;
         s.dsh_cars.retain(|(_, k)| !traffic[*k].is_parked());
-        let commands: Vec<(&str, f64)> = s
+        let mut commands: Vec<(&str, f64)> = s
             .dsh_cars
             .iter()
             .filter_map(|(id, k)| {
@@ -742,6 +757,25 @@ impl World {
                 })
             })
             .collect();
+        // The ego, when SUMO drives it: from SUMO's state of this step,
+        // against the queue ahead of it in SUMO's traffic.
+        if s.drives_ego {
+            let state = s.sumo.vehicle(EGO_VEHICLE_ID).map(|v| dsh::VehicleState {
+                d_m: v.along_m,
+                v_mps: v.speed_mps,
+                a_mps2: v.accel_mps2,
+            });
+            let vehicles: Vec<&v2x_traci::VehicleState> = s.sumo.vehicles().collect();
+            let truth = state.and_then(|st| s.meter.queue_ahead(&vehicles, EGO_VEHICLE_ID, st.d_m));
+            if let AnyNode::Obu(o) = &mut self.nodes[self.ego] {
+                match o.drive(now, state, truth.as_ref()) {
+                    Some(SpeedCommand::Set(v)) => commands.push((EGO_VEHICLE_ID, v)),
+                    Some(SpeedCommand::Release) => commands.push((EGO_VEHICLE_ID, -1.0)),
+                    None => {}
+                }
+                self.medium.set_position(o.id(), o.position())?;
+            }
+        }
         s.sumo.set_speeds(commands)?;
         Ok(())
     }
@@ -790,6 +824,7 @@ impl World {
         let mut attackers = Vec::new();
         let mut result = None;
         let mut pcaps = BTreeMap::new();
+        let mut ego_sumo = None;
         for (n, tap) in self.nodes.into_iter().zip(self.taps) {
             if let Some(tap) = tap {
                 pcaps.insert(n.name(), tap.into_inner());
@@ -801,6 +836,9 @@ impl World {
                     stats: s.stats(),
                 }),
                 AnyNode::Obu(o) => {
+                    ego_sumo = o
+                        .driven_stats()
+                        .map(|(follow, departed_s)| TrafficEgo { departed_s, follow });
                     let (metrics, activation, messages) = o.finish();
                     result = Some((o.samples().to_vec(), metrics, activation, messages));
                 }
@@ -809,7 +847,10 @@ impl World {
         }
         let (samples, metrics, activation, messages) = result.expect("the ego node exists");
         let sumo = self.sumo.as_ref().map(|s| s.summary.clone());
-        let traffic_report = self.sumo.as_ref().map(|s| s.meter.report());
+        let traffic_report = self.sumo.as_ref().map(|s| TrafficReport {
+            ego: ego_sumo,
+            ..s.meter.report()
+        });
         let traffic = self.has_traffic.then(|| {
             let mut total = BackgroundStats::default();
             for car in &self.traffic {

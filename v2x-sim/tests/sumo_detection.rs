@@ -277,3 +277,120 @@ fn dsh_equipped_sumo_vehicles_follow_the_advisory() {
         dsh.hard_brake_events, plain.hard_brake_events, dsh.fuel_l, plain.fuel_l
     );
 }
+
+/// The ego as one of SUMO's vehicles (`ego.engine = "sumo"`): 120 s of
+/// SUMO's traffic before t = 0, so that the lane drop's queue reaches
+/// about 1000 m, then 100 s of the run with the ego departing at 0 m.
+fn sumo_ego(profile: Profile) -> v2x_sim::ProfileRun {
+    let sets: Vec<String> = [
+        "security.mode=\"unsecured\"",
+        "traffic.penetration=0.2",
+        "link.range_m=600",
+        "run.duration_s=100",
+        "ego.engine=\"sumo\"",
+        "traffic.warmup_s=120",
+        "rsu.0.detection=[\"bsm\"]",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    let started = std::time::Instant::now();
+    let run = run_profile(&scenario(&sets), profile, false).unwrap();
+    let m = &run.result.metrics;
+    println!(
+        "ego {}: {:.1} s wall; at BOQ t {:?} v {:?}; max decel {:.2}, RMS jerk {:.2}, min TTC {:?}, hard brakes {}, fuel {:.3} l; {:?}",
+        profile.name(),
+        started.elapsed().as_secs_f64(),
+        m.boq_time_s,
+        m.speed_at_boq_mps,
+        m.max_decel_mps2,
+        m.rms_jerk_mps3,
+        m.min_ttc_s,
+        m.hard_brake_events,
+        m.fuel_l,
+        run.report().traffic.and_then(|t| t.ego),
+    );
+    run
+}
+
+#[test]
+#[ignore = "run in release by .ci/run with the tests above"]
+fn the_ego_drives_as_one_of_sumo_s_vehicles_and_sumo_follows_its_advisory() {
+    require_sumo();
+    let plain = sumo_ego(Profile::None);
+    let dsh = sumo_ego(Profile::SingleSigmoid);
+    for run in [&plain, &dsh] {
+        let name = run.profile.name();
+        let ego = run
+            .report()
+            .traffic
+            .and_then(|t| t.ego)
+            .expect("traffic.ego");
+        let departed = ego.departed_s.expect("the ego departed");
+        assert!(departed < 2.0, "{name}: departed at {departed} s");
+        let s = &run.result.samples;
+        assert!(s.len() > 900, "{name}: {} samples", s.len());
+        assert!(s[0].d_m < 5.0, "{name}: first at {} m", s[0].d_m);
+        assert!(s
+            .windows(2)
+            .all(|w| w[1].d_m >= w[0].d_m && w[1].t_s > w[0].t_s));
+        // SUMO's queue drives it, not the scenario's scripted one (its back
+        // at 1500 m): it slows into the queue that SUMO's warm-up built,
+        // upstream of that, and meets it there.
+        let queued = s.iter().find(|p| p.v_mps < 8.0).expect("it queued");
+        assert!(
+            queued.d_m < 1400.0,
+            "{name}: first below 8 m/s at {} m",
+            queued.d_m
+        );
+        let m = &run.result.metrics;
+        let at = m.boq_time_s.expect("it met SUMO's queue");
+        let met = s.iter().find(|p| p.t_s >= at - 1e-9).unwrap();
+        assert!(
+            met.true_back_m < 1400.0 && met.true_back_m <= met.d_m,
+            "{name}: met at {met:?}"
+        );
+    }
+    let ego = dsh.report().traffic.and_then(|t| t.ego).unwrap();
+    assert!(dsh.result.activation.is_some());
+    assert!(
+        ego.follow.commands > 2 && ego.follow.advised_steps > 50,
+        "{ego:?}"
+    );
+    assert_eq!(
+        plain
+            .report()
+            .traffic
+            .and_then(|t| t.ego)
+            .unwrap()
+            .follow
+            .commands,
+        0
+    );
+    // SUMO applied the advisories: a step after one, the ego drives at it
+    // or below, and without DSH it would have been faster than the
+    // advisory (the same SUMO traffic until the ego's first command).
+    assert!(
+        ego.follow.over_advisory_steps * 20 < ego.follow.advised_steps,
+        "{ego:?}"
+    );
+    let plain_v: std::collections::BTreeMap<i64, f64> = plain
+        .result
+        .samples
+        .iter()
+        .map(|p| ((p.t_s * 10.0).round() as i64, p.v_mps))
+        .collect();
+    let bound = dsh
+        .result
+        .samples
+        .iter()
+        .filter(|p| p.phase == dsh::Phase::Approach)
+        .filter(|p| {
+            plain_v
+                .get(&((p.t_s * 10.0).round() as i64))
+                .is_some_and(|&v| v > p.v_ref_mps + 1.0 && p.v_mps <= p.v_ref_mps + 1.0)
+        })
+        .count();
+    println!("approach steps the advisory held the ego below its plain SUMO speed: {bound}");
+    assert!(bound > 20, "{bound}");
+}

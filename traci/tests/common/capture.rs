@@ -22,6 +22,8 @@ pub fn freeway() -> Freeway {
         divisor: 1,
         end_s: 60.0,
         seed: 42,
+        warmup_s: 0.0,
+        ego: None,
     }
 }
 
