@@ -62,7 +62,7 @@ fn main() -> ExitCode {
             ExitCode::SUCCESS
         }
         Err(error) => {
-            eprintln!("v2x: {error:#}");
+            eprintln!("v2x: {}", v2x_sim::error_text(error.as_ref()));
             ExitCode::from(2)
         }
     }

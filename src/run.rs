@@ -11,6 +11,10 @@
 //! certificates of a signed run in `pki/` (`root.oer`, `aa.oer`, one per node), and for
 //! `--profile all` the figures `figure-distance.{png,svg}` and `figure-time.{png,svg}`.
 //! Prints a table of the metrics and what each run's OBU received and dropped.
+//!
+//! Each profile's outputs are written when it ends; a run that stops (SUMO
+//! killed) writes its own up to its last step, with `stopped` in its
+//! metrics.json, and ends the command with an error.
 
 use crate::figures::{figure_distance, figure_time, FigureContext, FigureRun};
 use crate::scenario::Scenario;
@@ -55,14 +59,6 @@ pub struct RunArgs {
 
 pub use v2x_sim::ProfileRun;
 
-/// Runs `profiles` on `scenario` (pure: no files), keeping the captures.
-pub fn run_profiles(scenario: &Scenario, profiles: &[Profile]) -> anyhow::Result<Vec<ProfileRun>> {
-    profiles
-        .iter()
-        .map(|&profile| Ok(v2x_sim::run_profile(scenario, profile, true)?))
-        .collect()
-}
-
 /// Writes the certificates a signed emulated run used to `dir` (`root.oer`
 /// first, no private keys), so captures can be verified afterwards with
 /// `v2x decode --trust DIR`.
@@ -98,21 +94,23 @@ pub fn execute(args: RunArgs) -> anyhow::Result<()> {
         out.join("scenario.resolved.toml"),
         toml::to_string(&scenario).context("cannot serialise the scenario")?,
     )?;
-    let runs = run_profiles(&scenario, &profiles)?;
-    write_pki(&scenario, &out.join("pki"))?;
-    for run in &runs {
-        let dir = out.join(run.profile.name());
-        std::fs::create_dir_all(&dir)?;
-        write_trajectory(&dir.join("trajectory.csv"), &run.result)?;
-        std::fs::write(dir.join("metrics.json"), run.report().to_json_pretty()?)?;
-        if let Some(e) = &run.emulation {
-            let pcap_dir = dir.join("pcap");
-            std::fs::create_dir_all(&pcap_dir)?;
-            for (name, bytes) in &e.pcaps {
-                std::fs::write(pcap_dir.join(format!("{name}.pcap")), bytes)?;
-            }
+    // Each run's outputs as soon as it ends, so that a run that stops
+    // (SUMO killed) leaves those before it, and its own up to then.
+    let mut runs = Vec::new();
+    for &profile in &profiles {
+        let (run, stopped) = v2x_sim::run_profile_partial(&scenario, profile, true)?;
+        write_run(&out, &run, stopped.as_ref())?;
+        if let Some(stopped) = stopped {
+            write_pki(&scenario, &out.join("pki"))?;
+            return Err(anyhow::Error::new(stopped).context(format!(
+                "the {} run; its outputs up to then, and the runs' before it, are in {}",
+                profile.name(),
+                out.display()
+            )));
         }
+        runs.push(run);
     }
+    write_pki(&scenario, &out.join("pki"))?;
     if choice == Some(ProfileChoice::All) {
         let figure_runs: Vec<FigureRun<'_>> = runs
             .iter()
@@ -143,6 +141,29 @@ pub fn execute(args: RunArgs) -> anyhow::Result<()> {
         }
     }
     writeln!(stdout, "outputs in {}", out.display())?;
+    Ok(())
+}
+
+/// One run's folder: trajectory, metrics.json (with `stopped` for a run
+/// that stopped), captures.
+fn write_run(
+    out: &Path,
+    run: &ProfileRun,
+    stopped: Option<&v2x_sim::Stopped>,
+) -> anyhow::Result<()> {
+    let dir = out.join(run.profile.name());
+    std::fs::create_dir_all(&dir)?;
+    write_trajectory(&dir.join("trajectory.csv"), &run.result)?;
+    let mut report = run.report();
+    report.stopped = stopped.map(|s| v2x_sim::error_text(s));
+    std::fs::write(dir.join("metrics.json"), report.to_json_pretty()?)?;
+    if let Some(e) = &run.emulation {
+        let pcap_dir = dir.join("pcap");
+        std::fs::create_dir_all(&pcap_dir)?;
+        for (name, bytes) in &e.pcaps {
+            std::fs::write(pcap_dir.join(format!("{name}.pcap")), bytes)?;
+        }
+    }
     Ok(())
 }
 

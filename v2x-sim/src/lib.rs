@@ -32,5 +32,5 @@ pub mod world;
 
 pub use keys::{Keys, KeysError};
 pub use report::{LinkReport, RunReport, RuntimeReport, SenderReport};
-pub use run::{run_profile, ProfileRun};
+pub use run::{error_text, run_profile, run_profile_partial, ProfileRun, Stopped};
 pub use world::{Emulation, World, WorldError};

@@ -115,6 +115,10 @@ pub struct RunReport {
     /// congestion control's sums (in process, when there are cars).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub background: Option<obu_agent::background::BackgroundStats>,
+    /// Why and when the run stopped before its end (SUMO killed mid-run):
+    /// everything else is the run up to then.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub stopped: Option<String>,
 }
 
 impl RunReport {
@@ -130,6 +134,7 @@ impl RunReport {
             forward: None,
             traffic: None,
             background: None,
+            stopped: None,
         }
     }
 
