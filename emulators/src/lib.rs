@@ -61,16 +61,18 @@ pub struct CommonArgs {
 impl CommonArgs {
     /// Loads the scenario with the overrides. A scenario on ideal
     /// information (`link.model = "ideal"`) is refused: an emulator process
-    /// is on the emulated link by definition; so is one whose ego SUMO
-    /// drives (`ego.engine = "sumo"`).
+    /// is on the emulated link by definition; so is one with SUMO traffic
+    /// (`[traffic] engine = "sumo"`), which runs in process only.
     pub fn load(&self) -> anyhow::Result<Scenario> {
         let scenario = Scenario::load(&self.scenario, &self.set)?;
         if scenario.link.model == v2x_scenario::LinkModel::Ideal {
             anyhow::bail!("link.model: {}", v2x_link::model::IDEAL_HAS_NO_RADIO);
         }
-        if scenario.ego.engine == v2x_scenario::EgoEngine::Sumo {
+        if scenario.sumo_extent().is_some() {
             anyhow::bail!(
-                "ego.engine = \"sumo\": SUMO drives the ego only in the in-process run (v2x run)"
+                "[traffic] engine = \"sumo\": SUMO's traffic (and an ego, loops or a camera \
+                 that need it) runs in the in-process run only (v2x run); the emulator \
+                 processes carry no background traffic"
             );
         }
         Ok(scenario)

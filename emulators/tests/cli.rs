@@ -134,3 +134,20 @@ fn ideal_information_is_refused_with_the_alternative() {
         );
     }
 }
+
+#[test]
+fn sumo_traffic_is_refused_with_the_alternative() {
+    for bin in [RSU, OBU] {
+        refuses(bin, &["--scenario", "scenarios/sumo.toml"], "(v2x run)");
+        refuses(
+            bin,
+            &[
+                "--scenario",
+                "scenarios/sumo.toml",
+                "--set",
+                "ego.engine=\"sumo\"",
+            ],
+            "engine = \"sumo\"",
+        );
+    }
+}
