@@ -197,16 +197,25 @@ impl EgoLoop {
             Guidance::Advisory { v_ref } => (self.vehicle.speed_command(v_ref), v_ref),
             Guidance::Driver => (drv.a_cmd, drv.v_des),
         };
-        let sample = Sample {
+        let sample = self.record(
             t_s,
-            d_m: st.d_m,
-            v_mps: st.v_mps,
-            a_mps2: st.a_mps2,
-            jerk_mps3: self.jerk,
-            v_ref_mps: v_ref,
-            phase: self.planner.phase(),
-            true_back_m: back_now,
-        };
+            st,
+            v_ref,
+            (back_now, truth.front_at(t_s), truth.speed_mps),
+        );
+        self.jerk = self.vehicle.step(a_cmd, self.dt_s);
+        sample
+    }
+
+    /// The sample of state `st` at `t_s` with reference `v_ref`, its metrics
+    /// recorded against the true queue's (back, front, speed).
+    fn record(
+        &mut self,
+        t_s: f64,
+        st: crate::VehicleState,
+        v_ref: f64,
+        (back_m, front_m, v_q_mps): (f64, f64, f64),
+    ) -> Sample {
         self.rec.push(&MetricSample {
             t_s,
             d_m: st.d_m,
@@ -214,12 +223,20 @@ impl EgoLoop {
             a_mps2: st.a_mps2,
             jerk_mps3: self.jerk,
             dt_s: self.dt_s,
-            boq_m: back_now,
-            foq_m: truth.front_at(t_s),
-            v_q_mps: truth.speed_mps,
+            boq_m: back_m,
+            foq_m: front_m,
+            v_q_mps,
         });
-        self.jerk = self.vehicle.step(a_cmd, self.dt_s);
-        sample
+        Sample {
+            t_s,
+            d_m: st.d_m,
+            v_mps: st.v_mps,
+            a_mps2: st.a_mps2,
+            jerk_mps3: self.jerk,
+            v_ref_mps: v_ref,
+            phase: self.planner.phase(),
+            true_back_m: back_m,
+        }
     }
 
     /// One control step at time `t_s` of a car that a traffic simulation
@@ -256,27 +273,7 @@ impl EgoLoop {
             Guidance::Advisory { v_ref } => v_ref,
             Guidance::Driver => st.v_mps,
         };
-        let sample = Sample {
-            t_s,
-            d_m: st.d_m,
-            v_mps: st.v_mps,
-            a_mps2: st.a_mps2,
-            jerk_mps3: self.jerk,
-            v_ref_mps: v_ref,
-            phase: self.planner.phase(),
-            true_back_m: back,
-        };
-        self.rec.push(&MetricSample {
-            t_s,
-            d_m: st.d_m,
-            v_mps: st.v_mps,
-            a_mps2: st.a_mps2,
-            jerk_mps3: self.jerk,
-            dt_s: self.dt_s,
-            boq_m: back,
-            foq_m: front,
-            v_q_mps: v_q,
-        });
+        let sample = self.record(t_s, st, v_ref, (back, front, v_q));
         (sample, guidance)
     }
 
