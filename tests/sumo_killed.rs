@@ -1,10 +1,11 @@
 //! SUMO killed mid-run (issue 18): `v2x run --profile all` on
 //! scenarios/sumo.toml with the real sumo; once the first profile's
 //! outputs are written, the test kills the run's sumo child (SIGKILL, by
-//! its PID, found among our child's children). The run must exit with an
-//! error that names SUMO's exit and the folder, keep the finished
-//! profile's outputs whole, and write the stopped profile's trajectory and
-//! metrics up to its last step, with `stopped` saying why and when.
+//! its PID, found among our child's children) partway into the second.
+//! The run must exit with an error that names SUMO's exit and the folder,
+//! keep the finished profile's outputs whole, and write the stopped
+//! profile's trajectory and metrics up to its last step, with `stopped`
+//! saying why and when.
 
 use std::path::Path;
 use std::process::{Command, Stdio};
@@ -69,7 +70,8 @@ fn sumo_killed_mid_run_keeps_the_outputs_so_far() {
         .spawn()
         .unwrap();
     let first = out.join("none/metrics.json");
-    let deadline = Instant::now() + Duration::from_secs(300);
+    let spawned = Instant::now();
+    let deadline = spawned + Duration::from_secs(300);
     while !first.exists() {
         assert!(
             child.try_wait().unwrap().is_none(),
@@ -79,9 +81,10 @@ fn sumo_killed_mid_run_keeps_the_outputs_so_far() {
         std::thread::sleep(Duration::from_millis(20));
     }
     // The next profile's sumo (the first one's has exited with its world),
-    // once it has run a little (connected, stepping: half a second, where
-    // a whole profile takes 1-2 s in a debug build); if that profile ended
-    // first, the one after it.
+    // 40 % into a profile's time as the first took (connected and
+    // stepping: SUMO starts in a tenth of it); if that profile ended first,
+    // the one after it.
+    let profile_time = spawned.elapsed();
     loop {
         let pids = children_named(child.id(), "sumo");
         assert!(child.try_wait().unwrap().is_none(), "the run ended first");
@@ -90,7 +93,7 @@ fn sumo_killed_mid_run_keeps_the_outputs_so_far() {
             std::thread::sleep(Duration::from_millis(20));
             continue;
         };
-        std::thread::sleep(Duration::from_millis(500));
+        std::thread::sleep(profile_time.mul_f64(0.4));
         let killed = Command::new("kill")
             .args(["-KILL", &pid.to_string()])
             .stderr(Stdio::null())
