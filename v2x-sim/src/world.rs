@@ -25,9 +25,10 @@
 //! With `ego.engine = "sumo"` the ego is one of SUMO's vehicles too
 //! ([`EGO_VEHICLE_ID`], departing at the scenario's t = 0, after
 //! `traffic.warmup_s` of SUMO's traffic): after each SUMO step the agent
-//! takes SUMO's state ([`ObuNode::drive`]), plans against SUMO's queue
-//! without it, and its advisory goes to SUMO with the DSH cars' commands,
-//! by the same rule ([`dsh::Follower`]).
+//! takes SUMO's state ([`ObuNode::drive`]), is scored against the queue
+//! ahead of it in SUMO's traffic ([`TrafficMeter::queue_ahead`]), and its
+//! advisory goes to SUMO with the DSH cars' commands, by the same rule
+//! ([`dsh::Follower`]).
 
 use std::cmp::Reverse;
 use std::collections::{BTreeMap, BinaryHeap, HashMap};
