@@ -35,7 +35,7 @@ def main(path, axis, baseline, metrics):
     for r in rows:
         by[(tuple(r[k] for k in others), r[axis], r["seed"])] = r
     points = sorted({tuple(r[k] for k in others) for r in rows})
-    values = sorted({r[axis] for r in rows if r[axis] != baseline}, key=float)
+    values = sorted({r[axis] for r in rows if r[axis] != baseline}, key=numeric_first)
     seeds = sorted({r["seed"] for r in rows}, key=int)
     for m in metrics:
         print(m)
@@ -56,6 +56,14 @@ def main(path, axis, baseline, metrics):
                 bmean = statistics.mean(float(b) for b in base if b != "")
                 rel = f" ({100 * mean / bmean:+.1f} %)" if bmean else ""
                 print(f"  {label} {axis}={v}: {mean:+.3f} ± {ci:.3f}{rel} over {len(diffs)} seeds")
+
+
+def numeric_first(value):
+    """Sort key: numbers by value, then names (a profile axis) as written."""
+    try:
+        return (0, float(value), "")
+    except ValueError:
+        return (1, 0.0, value)
 
 
 def axes_of(results_path):
