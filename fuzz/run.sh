@@ -70,7 +70,7 @@ for t in "${TARGETS[@]}"; do
   rate=$(grep -o 'stat::average_exec_per_sec: *[0-9]*' "$logs/$t.log" | grep -o '[0-9]*$')
   if [ "$after" -gt "$before" ]; then
     echo "fuzz/run.sh: $t FOUND A CRASH (artifacts/$t):" >&2
-    grep -E 'panicked|ERROR|SUMMARY' "$logs/$t.log" | head -n 5 >&2
+    grep -E -m 5 'panicked|ERROR|SUMMARY' "$logs/$t.log" >&2
     failed=1
   elif [ "$rc" -ne 0 ]; then
     tail -n 5 "$logs/$t.log" >&2

@@ -63,7 +63,7 @@ if ! python3 -c "import yaml" >/dev/null 2>&1; then # to read sweep-job.yaml
   python3 -m pip install --quiet pyyaml ||
     { as_root apt-get install -y -qq --no-install-recommends python3-yaml >/dev/null; }
 fi
-say "$(slurmctld -V), $(munged -V 2>&1 | head -n 1)"
+say "$(slurmctld -V), $(munged -V 2>&1 | sed -n 1p)"
 
 scenario="$repo/scenarios/quick.toml"
 grid="$repo/experiments/cluster/grid.toml"
@@ -89,7 +89,7 @@ our_stepds() { # slurmstepd processes of this script's cluster
   local d
   for d in /proc/[0-9]*; do
     [ "$(cat "$d/comm" 2>/dev/null)" = slurmstepd ] || continue
-    tr '\0' '\n' 2>/dev/null <"$d/environ" | grep -qxF "SLURM_CONF=$T/slurm.conf" && echo "${d#/proc/}"
+    tr '\0' '\n' 2>/dev/null <"$d/environ" | grep -xF "SLURM_CONF=$T/slurm.conf" >/dev/null && echo "${d#/proc/}"
   done
   return 0
 }
