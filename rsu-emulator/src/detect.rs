@@ -122,41 +122,64 @@ pub struct QueueDetector {
     stats: DetectorStats,
 }
 
+/// A run of queued vehicles: each within `max_gap_m` of the next.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Cluster {
+    /// Its most upstream vehicle (m).
+    pub back_m: f64,
+    /// Its most downstream vehicle (m).
+    pub front_m: f64,
+    /// Vehicles in it.
+    pub vehicles: usize,
+}
+
+/// The clusters, upstream first, of the queued vehicles at `slow` (the
+/// positions of those below the speed threshold, sorted upstream first):
+/// runs whose gaps are at most `max_gap_m`, with at least `min_vehicles`.
+/// The rule of the module docs; [`find_queue`] takes the last, and a
+/// vehicle's own truth the next ahead of it.
+pub fn clusters(params: &DetectorParams, slow: &[f64]) -> Vec<Cluster> {
+    let mut out: Vec<Cluster> = Vec::new();
+    for &x in slow {
+        match out.last_mut() {
+            Some(c) if x - c.front_m <= params.max_gap_m => {
+                c.front_m = x;
+                c.vehicles += 1;
+            }
+            _ => out.push(Cluster {
+                back_m: x,
+                front_m: x,
+                vehicles: 1,
+            }),
+        }
+    }
+    out.retain(|c| c.vehicles >= params.min_vehicles.max(1));
+    out
+}
+
 /// The queue in `vehicles` by the rule of the module docs, without growth
-/// (0): also how a run's ground truth is found from all of SUMO's vehicles.
+/// (0): the most downstream of the [`clusters`]. Also how a run's ground
+/// truth is found from all of SUMO's vehicles.
 pub fn find_queue(params: &DetectorParams, vehicles: &[Observation]) -> Option<DetectedQueue> {
-    let mut slow: Vec<&Observation> = vehicles
+    let mut slow: Vec<f64> = vehicles
         .iter()
         .filter(|o| o.speed_mps < params.speed_threshold_mps)
+        .map(|o| o.along_m)
         .collect();
-    slow.sort_by(|a, b| a.along_m.total_cmp(&b.along_m).then(a.id.cmp(&b.id)));
-    // Walk upstream from the most downstream queued vehicle.
-    let mut end = slow.len();
-    while end > 0 {
-        let mut start = end - 1;
-        while start > 0 && slow[start].along_m - slow[start - 1].along_m <= params.max_gap_m {
-            start -= 1;
-        }
-        let n = end - start;
-        if n >= params.min_vehicles.max(1) {
-            let (back, front) = (slow[start].along_m, slow[end - 1].along_m);
-            let inside: Vec<f64> = vehicles
-                .iter()
-                .filter(|o| o.along_m >= back && o.along_m <= front)
-                .map(|o| o.speed_mps)
-                .collect();
-            let speed = inside.iter().sum::<f64>() / inside.len().max(1) as f64;
-            return Some(DetectedQueue {
-                back_m: back,
-                front_m: front,
-                speed_mps: speed,
-                growth_mps: 0.0,
-                vehicles: n,
-            });
-        }
-        end = start;
-    }
-    None
+    slow.sort_by(f64::total_cmp);
+    let c = *clusters(params, &slow).last()?;
+    let inside: Vec<f64> = vehicles
+        .iter()
+        .filter(|o| o.along_m >= c.back_m && o.along_m <= c.front_m)
+        .map(|o| o.speed_mps)
+        .collect();
+    Some(DetectedQueue {
+        back_m: c.back_m,
+        front_m: c.front_m,
+        speed_mps: inside.iter().sum::<f64>() / inside.len().max(1) as f64,
+        growth_mps: 0.0,
+        vehicles: c.vehicles,
+    })
 }
 
 impl QueueDetector {

@@ -21,7 +21,7 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 
-use rsu_emulator::detect::{find_queue, DetectorParams, Observation};
+use rsu_emulator::detect::{clusters, find_queue, DetectorParams, Observation};
 use serde::Serialize;
 use v2x_traci::network::VEHICLE_SPACING_M;
 use v2x_traci::VehicleState;
@@ -335,7 +335,7 @@ impl TrafficMeter {
     }
 
     /// The queue vehicle `id` (the ego) meets, among `vehicles` without
-    /// it: of the clusters of queued vehicles (below the meter's speed,
+    /// it: of the [`clusters`] of queued vehicles (below the meter's speed,
     /// gaps of at most its `max_gap_m`, at least `min_vehicles`), the back
     /// of the most upstream one whose front is at or past `d_m` (the last
     /// one's, when all are behind) less [`VEHICLE_SPACING_M`] (where a
@@ -357,28 +357,20 @@ impl TrafficMeter {
             .map(|v| v.along_m)
             .collect();
         slow.sort_by(f64::total_cmp);
-        // (back, front) of each cluster, upstream first.
-        let mut clusters: Vec<(f64, f64, usize)> = Vec::new();
-        for x in slow {
-            match clusters.last_mut() {
-                Some(c) if x - c.1 <= p.max_gap_m => {
-                    c.1 = x;
-                    c.2 += 1;
-                }
-                _ => clusters.push((x, x, 1)),
-            }
-        }
-        clusters.retain(|c| c.2 >= p.min_vehicles.max(1));
+        let clusters = clusters(p, &slow);
         let last = *clusters.last()?;
-        let back = clusters.iter().find(|c| c.1 >= d_m).map_or(last.0, |c| c.0);
+        let back = clusters
+            .iter()
+            .find(|c| c.front_m >= d_m)
+            .map_or(last.back_m, |c| c.back_m);
         let inside: Vec<f64> = vehicles
             .iter()
-            .filter(|v| v.id != id && v.along_m >= back && v.along_m <= last.1)
+            .filter(|v| v.id != id && v.along_m >= back && v.along_m <= last.front_m)
             .map(|v| v.speed_mps)
             .collect();
         Some(dsh::QueueTruth {
             back_m: back - VEHICLE_SPACING_M,
-            front_m: last.1,
+            front_m: last.front_m,
             speed_mps: inside.iter().sum::<f64>() / inside.len().max(1) as f64,
             growth_mps: 0.0,
         })
