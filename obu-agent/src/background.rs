@@ -85,16 +85,13 @@ pub struct DshStats {
     /// Queue messages their checks refused, by reason (stale, from the
     /// future, sender far away, off the road, implausible queue).
     pub refused: DropCounts,
-    /// Speed commands handed to the traffic simulation (a new advisory
-    /// speed, or control handed back).
-    pub commands: u64,
-    /// Traffic steps a car spent under an advisory.
-    pub advised_steps: u64,
-    /// Traffic steps that found a car more than [`OVER_ADVISORY_MPS`] above
-    /// the advisory in force since the step before (the simulation did not
-    /// apply it, or not yet: it brakes at most at the vehicle's
-    /// deceleration).
-    pub over_advisory_steps: u64,
+    /// Their speed commands to the traffic simulation (a new advisory, or
+    /// control handed back), steps under an advisory, and steps that found
+    /// a car more than [`OVER_ADVISORY_MPS`] above the advisory in force
+    /// since the step before (the simulation did not apply it, or not yet:
+    /// it brakes at most at the vehicle's deceleration).
+    #[serde(flatten)]
+    pub follow: dsh::FollowStats,
 }
 
 impl DshStats {
@@ -103,9 +100,7 @@ impl DshStats {
         self.activated += o.activated;
         self.reports += o.reports;
         self.refused.merge(&o.refused);
-        self.commands += o.commands;
-        self.advised_steps += o.advised_steps;
-        self.over_advisory_steps += o.over_advisory_steps;
+        self.follow.add(&o.follow);
     }
 }
 
@@ -350,16 +345,11 @@ impl BackgroundVehicle {
     pub fn stats(&self) -> BackgroundStats {
         let mut s = self.stats.clone();
         s.congestion = self.cc.as_ref().map(|cc| cc.stats().clone());
-        s.dsh = self.dsh.as_ref().map(|f| {
-            let follow = f.follow.stats();
-            DshStats {
-                cars: 1,
-                activated: u64::from(f.planner.activation().is_some()),
-                commands: follow.commands,
-                advised_steps: follow.advised_steps,
-                over_advisory_steps: follow.over_advisory_steps,
-                ..f.stats.clone()
-            }
+        s.dsh = self.dsh.as_ref().map(|f| DshStats {
+            cars: 1,
+            activated: u64::from(f.planner.activation().is_some()),
+            follow: *f.follow.stats(),
+            ..f.stats.clone()
         });
         s
     }

@@ -82,7 +82,7 @@ fn a_dsh_car_follows_the_advisory_and_hands_back_when_it_expires() {
         ),
         (1, 1, 50, 0)
     );
-    assert_eq!(stats.commands, advised.len() as u64);
+    assert_eq!(stats.follow.commands, advised.len() as u64);
     assert!(plain.stats().dsh.is_none());
 
     // No more reports: once the last expires (2 s), control goes back to
