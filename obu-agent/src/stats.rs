@@ -33,6 +33,10 @@ pub struct SenderMessages {
     pub age_ms_p99: Option<f64>,
     #[serde(skip)]
     pub(crate) ages_ms: Vec<f64>,
+    /// One of its messages was accepted (`verified` in
+    /// [`MessageStats::sender`]).
+    #[serde(skip)]
+    verified: bool,
 }
 
 /// Everything the agent counted about messages.
@@ -56,6 +60,11 @@ pub struct MessageStats {
     /// Its BSMs' congestion control (`[congestion] algorithm = "j2945_1"`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub congestion: Option<crate::congestion::CongestionStats>,
+    /// Tracked senders (not the pool) none of whose messages was accepted:
+    /// kept as a count, since a flood of new sender ids asks for it on
+    /// every datagram.
+    #[serde(skip)]
+    unverified: usize,
 }
 
 impl MessageStats {
@@ -76,14 +85,8 @@ impl MessageStats {
     ) -> &mut SenderMessages {
         let known = self.senders.contains_key(&id);
         let room = self.senders.len() < MAX_TRACKED_SENDERS;
-        let unverified = || {
-            self.senders
-                .iter()
-                .filter(|(k, s)| **k != 0 && s.accepted == 0)
-                .count()
-        };
         let requested = id;
-        let mut id = if known || (room && (verified || unverified() < MAX_UNVERIFIED_SENDERS)) {
+        let mut id = if known || (room && (verified || self.unverified < MAX_UNVERIFIED_SENDERS)) {
             id
         } else {
             0
@@ -96,6 +99,9 @@ impl MessageStats {
                 .map(|(k, _)| *k);
             if let Some(v) = vehicle {
                 let old = self.senders.remove(&v).unwrap_or_default();
+                if !old.verified {
+                    self.unverified -= 1;
+                }
                 let pool = self.senders.entry(0).or_default();
                 pool.received += old.received;
                 pool.accepted += old.accepted;
@@ -104,7 +110,18 @@ impl MessageStats {
                 id = requested;
             }
         }
-        self.senders.entry(id).or_default()
+        let unverified = &mut self.unverified;
+        let s = self.senders.entry(id).or_insert_with(|| {
+            if id != 0 {
+                *unverified += 1;
+            }
+            SenderMessages::default()
+        });
+        if id != 0 && verified && !s.verified {
+            s.verified = true;
+            self.unverified -= 1;
+        }
+        s
     }
 
     /// Computes the age percentiles.
@@ -163,5 +180,51 @@ mod tests {
         full.sender(3, true, true);
         assert!(!full.senders.contains_key(&3));
         assert_eq!(full.senders.len(), MAX_TRACKED_SENDERS + 1);
+    }
+
+    fn unverified_by_walk(m: &MessageStats) -> usize {
+        m.senders
+            .iter()
+            .filter(|(k, s)| **k != 0 && s.accepted == 0)
+            .count()
+    }
+
+    #[test]
+    fn unverified_senders_hold_at_most_half_the_slots_and_the_count_follows_the_table() {
+        let mut m = MessageStats::default();
+        // A flood of corrupted sender ids: only half the table.
+        for id in 1..=1000u32 {
+            m.sender(id, false, false).received += 1;
+            assert_eq!(m.unverified, unverified_by_walk(&m));
+        }
+        assert_eq!(m.unverified, MAX_UNVERIFIED_SENDERS);
+        assert!(!m.senders.contains_key(&(MAX_UNVERIFIED_SENDERS as u32 + 1)));
+        // A real sender still gets its own slot.
+        m.sender(9000, true, false).accepted += 1;
+        assert!(m.senders.contains_key(&9000));
+        // One of the flood's senders is accepted at last: one more
+        // unverified sender fits, not two.
+        m.sender(1, true, false).accepted += 1;
+        m.sender(1, true, false).accepted += 1;
+        assert_eq!(m.unverified, MAX_UNVERIFIED_SENDERS - 1);
+        m.sender(2001, false, false).received += 1;
+        m.sender(2002, false, false).received += 1;
+        assert!(m.senders.contains_key(&2001));
+        assert!(!m.senders.contains_key(&2002));
+        assert_eq!(m.unverified, unverified_by_walk(&m));
+        // A queue reporter evicts the first BSM-only car (100), never
+        // accepted.
+        let mut c = MessageStats::default();
+        for car in 100..100 + MAX_TRACKED_SENDERS as u32 {
+            let verified = car % 2 == 1;
+            let s = c.sender(car, verified, false);
+            s.kind = Some("vehicle_obu".into());
+            s.accepted += u64::from(verified);
+        }
+        let before = c.unverified;
+        c.sender(7, true, true).accepted += 1;
+        assert!(c.senders.contains_key(&7));
+        assert_eq!(c.unverified, unverified_by_walk(&c));
+        assert_eq!(c.unverified, before - 1);
     }
 }
