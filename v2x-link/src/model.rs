@@ -221,10 +221,11 @@ struct PairState {
     /// Shared with every pair that no override touches (most of them), so a
     /// pair costs its random stream and a few words, not a config copy.
     config: Arc<LinkConfig>,
-    /// The jitter law of `config` (built and checked by [`RadioModel::new`]).
-    jitter: JitterDist,
-    /// The fading law, drawn for `nakagami` only.
-    fading: Fading,
+    /// The jitter law of `config`: the index of the pair override whose
+    /// law it is in [`RadioModel`]'s `pair_jitter`, or `None` for the base
+    /// law (the laws are built and checked once, by [`RadioModel::new`]:
+    /// a pair holds no copy of one, nor of the fading law).
+    jitter: Option<usize>,
     rng: ChaCha8Rng,
     /// Gilbert-Elliott state: in the bad state.
     bad: bool,
@@ -236,8 +237,7 @@ struct PairState {
 impl PairState {
     fn new(
         config: Arc<LinkConfig>,
-        jitter: JitterDist,
-        fading: Fading,
+        jitter: Option<usize>,
         seed: u64,
         tx: NodeId,
         rx: NodeId,
@@ -251,7 +251,6 @@ impl PairState {
         PairState {
             config,
             jitter,
-            fading,
             rng,
             bad,
             last_delivery: Instant::ZERO,
@@ -259,17 +258,17 @@ impl PairState {
         }
     }
 
-    fn draw(&mut self, distance_m: f64) -> FrameDraws {
+    /// The frame's draws, `jitter` being the pair's jitter law and
+    /// `fading` the model's fading law.
+    fn draw(&mut self, distance_m: f64, jitter: &JitterDist, fading: &Fading) -> FrameDraws {
         let rng = &mut self.rng;
         let pdr = rng.gen();
         let burst = rng.gen();
         let transition = rng.gen();
         let loss = rng.gen();
-        let jitter_ms = self.jitter.sample(rng);
+        let jitter_ms = jitter.sample(rng);
         let fading = if matches!(self.config.model, LinkModel::Nakagami | LinkModel::Channel) {
-            let gain = self
-                .fading
-                .sample(rng, nakagami_m(distance_m) == NAKAGAMI_M_NEAR);
+            let gain = fading.sample(rng, nakagami_m(distance_m) == NAKAGAMI_M_NEAR);
             if self.config.fading {
                 gain
             } else {
@@ -553,10 +552,10 @@ impl RadioModel {
         self.uses += 1;
         let uses = self.uses;
         let (config, base, seed, rx) = (&self.config, &self.base, self.seed, self.receiver);
-        let (base_jitter, pair_jitter, fading) = (self.base_jitter, &self.pair_jitter, self.fading);
+        let pair_jitter = &self.pair_jitter;
         let pair = self.pairs.entry(tx.sender).or_insert_with(|| {
             let matching = || {
-                config.pairs.iter().zip(pair_jitter).filter(|(p, _)| {
+                config.pairs.iter().zip(pair_jitter).enumerate().filter(|(_, (p, _))| {
                     p.tx.is_none_or(|t| t == tx.sender.0) && p.rx.is_none_or(|r| r == rx.0)
                 })
             };
@@ -567,13 +566,17 @@ impl RadioModel {
             };
             // As in `resolve_pair`, the last override that sets it wins.
             let jitter = matching()
-                .filter_map(|(_, j)| *j)
-                .next_back()
-                .unwrap_or(base_jitter);
-            PairState::new(effective, jitter, fading, seed, tx.sender, rx)
+                .filter(|(_, (_, j))| j.is_some())
+                .map(|(k, _)| k)
+                .next_back();
+            PairState::new(effective, jitter, seed, tx.sender, rx)
         });
         pair.last_used = uses;
-        let draws = pair.draw(distance);
+        let jitter = pair
+            .jitter
+            .and_then(|k| pair_jitter[k].as_ref())
+            .unwrap_or(&self.base_jitter);
+        let draws = pair.draw(distance, jitter, &self.fading);
         let burst = pair.step_gilbert(&draws);
         let power_dbm = match pair.decide(&draws, burst, t_s, tx, distance) {
             Ok(p) => p,
