@@ -60,6 +60,7 @@ mod closed_forms;
 mod dist;
 
 use std::collections::HashMap;
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Arc;
 
 use rand::{Rng, SeedableRng};
@@ -216,7 +217,7 @@ struct FrameDraws {
 }
 
 /// State of one transmitter-receiver pair.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 struct PairState {
     /// Shared with every pair that no override touches (most of them), so a
     /// pair costs its random stream and a few words, not a config copy.
@@ -226,7 +227,18 @@ struct PairState {
     /// law (the laws are built and checked once, by [`RadioModel::new`]:
     /// a pair holds no copy of one, nor of the fading law).
     jitter: Option<usize>,
-    rng: ChaCha8Rng,
+    /// Its random stream (`ChaCha8`, seeded from the model's seed, on the
+    /// stream of the pair's ids), kept ready while the process holds fewer
+    /// than [`LIVE_STREAMS`]; otherwise only its position is kept
+    /// (`word_pos`) and the stream is rebuilt there for each frame, to the
+    /// same numbers (ChaCha seeks exactly).
+    rng: Option<Box<ChaCha8Rng>>,
+    /// The stream's id.
+    stream: u64,
+    /// Where the stream stands, in 32-bit words, while `rng` is `None`.
+    word_pos: u128,
+    /// Where its place for a ready stream comes from.
+    budget: &'static StreamBudget,
     /// Gilbert-Elliott state: in the bad state.
     bad: bool,
     last_delivery: Instant,
@@ -241,9 +253,11 @@ impl PairState {
         seed: u64,
         tx: NodeId,
         rx: NodeId,
+        budget: &'static StreamBudget,
     ) -> Self {
+        let stream = u64::from(tx.0) << 32 | u64::from(rx.0);
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        rng.set_stream(u64::from(tx.0) << 32 | u64::from(rx.0));
+        rng.set_stream(stream);
         let start: f64 = rng.gen();
         let bad = config
             .gilbert
@@ -251,25 +265,57 @@ impl PairState {
         PairState {
             config,
             jitter,
-            rng,
+            word_pos: rng.get_word_pos(),
+            rng: budget.reserve().then(|| Box::new(rng)),
+            stream,
+            budget,
             bad,
             last_delivery: Instant::ZERO,
             last_used: 0,
         }
     }
 
-    /// The frame's draws, `jitter` being the pair's jitter law and
-    /// `fading` the model's fading law.
-    fn draw(&mut self, distance_m: f64, jitter: &JitterDist, fading: &Fading) -> FrameDraws {
-        let rng = &mut self.rng;
+    /// The frame's draws, `jitter` being the pair's jitter law, `fading`
+    /// the model's fading law and `seed` the model's seed.
+    fn draw(
+        &mut self,
+        distance_m: f64,
+        jitter: &JitterDist,
+        fading: &Fading,
+        seed: u64,
+    ) -> FrameDraws {
+        if self.rng.is_none() {
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            rng.set_stream(self.stream);
+            rng.set_word_pos(self.word_pos);
+            if self.budget.reserve() {
+                // Room again: ready from now on.
+                self.rng = Some(Box::new(rng));
+            } else {
+                let draws = Self::draws(&mut rng, &self.config, distance_m, jitter, fading);
+                self.word_pos = rng.get_word_pos();
+                return draws;
+            }
+        }
+        let rng = self.rng.as_deref_mut().expect("a ready stream");
+        Self::draws(rng, &self.config, distance_m, jitter, fading)
+    }
+
+    fn draws(
+        rng: &mut ChaCha8Rng,
+        config: &LinkConfig,
+        distance_m: f64,
+        jitter: &JitterDist,
+        fading: &Fading,
+    ) -> FrameDraws {
         let pdr = rng.gen();
         let burst = rng.gen();
         let transition = rng.gen();
         let loss = rng.gen();
         let jitter_ms = jitter.sample(rng);
-        let fading = if matches!(self.config.model, LinkModel::Nakagami | LinkModel::Channel) {
+        let fading = if matches!(config.model, LinkModel::Nakagami | LinkModel::Channel) {
             let gain = fading.sample(rng, nakagami_m(distance_m) == NAKAGAMI_M_NEAR);
-            if self.config.fading {
+            if config.fading {
                 gain
             } else {
                 1.0
@@ -390,6 +436,8 @@ pub struct RadioModel {
     receiver: NodeId,
     epoch: Instant,
     pairs: HashMap<NodeId, PairState>,
+    /// Where its pairs' places for ready streams come from ([`STREAMS`]).
+    budget: &'static StreamBudget,
     /// Frames decided so far (the pairs' use clock).
     uses: u64,
     /// Pair states forgotten to stay within [`MAX_PAIRS`].
@@ -404,6 +452,82 @@ pub struct RadioModel {
 /// starts afresh from its seed. Genuine neighbours, heard every 100 ms,
 /// stay among the recently used; no scenario here has this many in range.
 pub const MAX_PAIRS: usize = 8192;
+
+/// Pair streams the process keeps ready, over all its receivers (each a
+/// ChaCha8 state with its 64-word buffer: 336 B on the heap, 22 MB in
+/// all). A pair created beyond keeps only its position in its stream, and
+/// the stream is rebuilt there for each frame, to the same numbers (so no
+/// output depends on the budget): about 0.1 µs more per frame, where
+/// 1000 cars that decode all hold a million pairs (`scale.toml`, 2 s: a
+/// peak of 231 MB instead of 790 MB, for about 7 % more CPU). Pairs up to
+/// the budget, as in every smaller run, cost nothing more.
+pub const LIVE_STREAMS: usize = 65_536;
+
+/// A bound on the ready pair streams held at once.
+#[derive(Debug)]
+struct StreamBudget {
+    held: AtomicUsize,
+    max: usize,
+}
+
+impl StreamBudget {
+    const fn new(max: usize) -> Self {
+        StreamBudget {
+            held: AtomicUsize::new(0),
+            max,
+        }
+    }
+
+    /// Takes a place for a ready stream, if one is free.
+    fn reserve(&self) -> bool {
+        self.held
+            .fetch_update(Ordering::Relaxed, Ordering::Relaxed, |n| {
+                (n < self.max).then_some(n + 1)
+            })
+            .is_ok()
+    }
+
+    fn release(&self) {
+        self.held.fetch_sub(1, Ordering::Relaxed);
+    }
+}
+
+/// The process's [`LIVE_STREAMS`].
+static STREAMS: StreamBudget = StreamBudget::new(LIVE_STREAMS);
+
+impl Drop for PairState {
+    fn drop(&mut self) {
+        if self.rng.is_some() {
+            self.budget.release();
+        }
+    }
+}
+
+impl Clone for PairState {
+    /// A copy with its own place for a ready stream, or parked at the same
+    /// position when none is free.
+    fn clone(&self) -> Self {
+        let rng = self
+            .rng
+            .as_ref()
+            .filter(|_| self.budget.reserve())
+            .map(|r| Box::new(ChaCha8Rng::clone(r)));
+        PairState {
+            config: Arc::clone(&self.config),
+            jitter: self.jitter,
+            word_pos: self
+                .rng
+                .as_ref()
+                .map_or(self.word_pos, |r| r.get_word_pos()),
+            rng,
+            stream: self.stream,
+            budget: self.budget,
+            bad: self.bad,
+            last_delivery: self.last_delivery,
+            last_used: self.last_used,
+        }
+    }
+}
 
 impl RadioModel {
     /// A model for `receiver` with the scenario's time zero at `epoch`
@@ -449,6 +573,7 @@ impl RadioModel {
             receiver,
             epoch,
             pairs: HashMap::new(),
+            budget: &STREAMS,
             uses: 0,
             evicted: 0,
         })
@@ -551,13 +676,24 @@ impl RadioModel {
         }
         self.uses += 1;
         let uses = self.uses;
-        let (config, base, seed, rx) = (&self.config, &self.base, self.seed, self.receiver);
+        let (config, base, seed, rx, budget) = (
+            &self.config,
+            &self.base,
+            self.seed,
+            self.receiver,
+            self.budget,
+        );
         let pair_jitter = &self.pair_jitter;
         let pair = self.pairs.entry(tx.sender).or_insert_with(|| {
             let matching = || {
-                config.pairs.iter().zip(pair_jitter).enumerate().filter(|(_, (p, _))| {
-                    p.tx.is_none_or(|t| t == tx.sender.0) && p.rx.is_none_or(|r| r == rx.0)
-                })
+                config
+                    .pairs
+                    .iter()
+                    .zip(pair_jitter)
+                    .enumerate()
+                    .filter(|(_, (p, _))| {
+                        p.tx.is_none_or(|t| t == tx.sender.0) && p.rx.is_none_or(|r| r == rx.0)
+                    })
             };
             let effective = if matching().next().is_some() {
                 Arc::new(resolve_pair(config, tx.sender, rx))
@@ -569,14 +705,14 @@ impl RadioModel {
                 .filter(|(_, (_, j))| j.is_some())
                 .map(|(k, _)| k)
                 .next_back();
-            PairState::new(effective, jitter, seed, tx.sender, rx)
+            PairState::new(effective, jitter, seed, tx.sender, rx, budget)
         });
         pair.last_used = uses;
         let jitter = pair
             .jitter
             .and_then(|k| pair_jitter[k].as_ref())
             .unwrap_or(&self.base_jitter);
-        let draws = pair.draw(distance, jitter, &self.fading);
+        let draws = pair.draw(distance, jitter, &self.fading, seed);
         let burst = pair.step_gilbert(&draws);
         let power_dbm = match pair.decide(&draws, burst, t_s, tx, distance) {
             Ok(p) => p,

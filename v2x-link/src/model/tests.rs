@@ -143,3 +143,91 @@ fn frames_stamped_ahead_do_not_hold_back_the_genuine_sender() {
         assert_eq!(latency, std::time::Duration::from_millis(3), "frame {k}");
     }
 }
+
+#[test]
+fn parked_streams_draw_what_ready_ones_draw() {
+    // Every draw matters: Nakagami fading near the reach, jitter, and a
+    // Gilbert-Elliott chain.
+    let c = LinkConfig {
+        model: LinkModel::Nakagami,
+        jitter_ms: 2.0,
+        gilbert: Some(Gilbert {
+            p_good_bad: 0.1,
+            p_bad_good: 0.4,
+            loss_good: 0.0,
+            loss_bad: 0.5,
+        }),
+        ..LinkConfig::default()
+    };
+    let here = GeoPos::new(40.0, -83.0);
+    // About 850 m: -92 dBm on average against -94 dBm of sensitivity.
+    let there = GeoPos::new(40.0, -82.99);
+    let frame = |sender: u32, ms: u64| TxMeta {
+        sender: NodeId(sender),
+        seq: ms as u32,
+        tx_time: Instant::from_millis(ms),
+        position: there,
+        tx_power_dbm: 20.0,
+        channel: 172,
+    };
+    // One place for a ready stream in one model, none in the other.
+    static ONE: StreamBudget = StreamBudget::new(1);
+    static NONE: StreamBudget = StreamBudget::new(0);
+    let mut ready = RadioModel {
+        budget: &ONE,
+        ..RadioModel::new(&c, 7, NodeId(2), Instant::ZERO).unwrap()
+    };
+    let mut parked = RadioModel {
+        budget: &NONE,
+        ..RadioModel::new(&c, 7, NodeId(2), Instant::ZERO).unwrap()
+    };
+    // Sender 9 takes the one place first.
+    ready.deliver(Instant::ZERO, &frame(9, 0), &here);
+    let (mut delivered, mut lost) = (0, 0);
+    let mut compare = |ready: &mut RadioModel, parked: &mut RadioModel, i: u64| {
+        let at = Instant::from_millis(10 * i);
+        // Other senders' parked streams drawn between: each pair has its
+        // own numbers.
+        parked.deliver(at, &frame(1000 + (i % 64) as u32, 10 * i), &here);
+        let a = ready.deliver_with_power(at, &frame(1, 10 * i), &here);
+        let b = parked.deliver_with_power(at, &frame(1, 10 * i), &here);
+        assert_eq!(a, b, "frame {i}");
+        match a.0 {
+            Delivery::Deliver { .. } => delivered += 1,
+            Delivery::Drop(_) => lost += 1,
+        }
+    };
+    for i in 1..1_000 {
+        compare(&mut ready, &mut parked, i);
+    }
+    assert!(ready.pairs[&NodeId(1)].rng.is_none());
+    assert!(parked.pairs.values().all(|p| p.rng.is_none()));
+    // Sender 9 forgotten: its place goes to sender 1, whose stream goes on
+    // ready from where it stood.
+    ready.pairs.remove(&NodeId(9));
+    for i in 1_000..2_000 {
+        compare(&mut ready, &mut parked, i);
+    }
+    assert!(ready.pairs[&NodeId(1)].rng.is_some());
+    assert_eq!(ONE.held.load(Ordering::Relaxed), 1);
+    assert!(
+        delivered > 100 && lost > 100,
+        "{delivered} delivered, {lost} lost"
+    );
+    // A copy finds no place: parked where the original stands, it goes on
+    // with the original's numbers, and gives back nothing when dropped.
+    let mut copy = ready.clone();
+    assert!(copy.pairs[&NodeId(1)].rng.is_none());
+    for i in 2_000..2_200 {
+        let at = Instant::from_millis(10 * i);
+        assert_eq!(
+            ready.deliver_with_power(at, &frame(1, 10 * i), &here),
+            copy.deliver_with_power(at, &frame(1, 10 * i), &here),
+            "frame {i}"
+        );
+    }
+    drop(copy);
+    assert_eq!(ONE.held.load(Ordering::Relaxed), 1);
+    drop(ready);
+    assert_eq!(ONE.held.load(Ordering::Relaxed), 0);
+}
