@@ -459,8 +459,9 @@ pub const MAX_PAIRS: usize = 8192;
 /// the stream is rebuilt there for each frame, to the same numbers (so no
 /// output depends on the budget): about 0.1 µs more per frame, where
 /// 1000 cars that decode all hold a million pairs (`scale.toml`, 2 s: a
-/// peak of 231 MB instead of 790 MB, for about 7 % more CPU). Pairs up to
-/// the budget, as in every smaller run, cost nothing more.
+/// peak of 269 MiB instead of 790 MiB with every stream ready, for CPU
+/// within the run-to-run spread; BENCHMARKS.md). Runs within the budget
+/// (up to about 250 cars that decode all) cost nothing more.
 pub const LIVE_STREAMS: usize = 65_536;
 
 /// A bound on the ready pair streams held at once.
