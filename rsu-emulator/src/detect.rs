@@ -133,14 +133,23 @@ pub struct Cluster {
     pub vehicles: usize,
 }
 
-/// The clusters, upstream first, of the queued vehicles at `slow` (the
-/// positions of those below the speed threshold, sorted upstream first):
-/// runs whose gaps are at most `max_gap_m`, with at least `min_vehicles`.
-/// The rule of the module docs; [`find_queue`] takes the last, and a
-/// vehicle's own truth the next ahead of it.
-pub fn clusters(params: &DetectorParams, slow: &[f64]) -> Vec<Cluster> {
+/// The clusters, upstream first, of the queued ones among `vehicles`
+/// (position and speed, in any order): those below the speed threshold,
+/// in runs whose gaps are at most `max_gap_m`, with at least
+/// `min_vehicles`. The rule of the module docs; [`find_queue`] takes the
+/// last, and a vehicle's own truth the next ahead of it.
+pub fn clusters(
+    params: &DetectorParams,
+    vehicles: impl IntoIterator<Item = (f64, f64)>,
+) -> Vec<Cluster> {
+    let mut slow: Vec<f64> = vehicles
+        .into_iter()
+        .filter(|&(_, speed_mps)| speed_mps < params.speed_threshold_mps)
+        .map(|(along_m, _)| along_m)
+        .collect();
+    slow.sort_by(f64::total_cmp);
     let mut out: Vec<Cluster> = Vec::new();
-    for &x in slow {
+    for x in slow {
         match out.last_mut() {
             Some(c) if x - c.front_m <= params.max_gap_m => {
                 c.front_m = x;
@@ -161,13 +170,7 @@ pub fn clusters(params: &DetectorParams, slow: &[f64]) -> Vec<Cluster> {
 /// (0): the most downstream of the [`clusters`]. Also how a run's ground
 /// truth is found from all of SUMO's vehicles.
 pub fn find_queue(params: &DetectorParams, vehicles: &[Observation]) -> Option<DetectedQueue> {
-    let mut slow: Vec<f64> = vehicles
-        .iter()
-        .filter(|o| o.speed_mps < params.speed_threshold_mps)
-        .map(|o| o.along_m)
-        .collect();
-    slow.sort_by(f64::total_cmp);
-    let c = *clusters(params, &slow).last()?;
+    let c = *clusters(params, vehicles.iter().map(|o| (o.along_m, o.speed_mps))).last()?;
     let inside: Vec<f64> = vehicles
         .iter()
         .filter(|o| o.along_m >= c.back_m && o.along_m <= c.front_m)

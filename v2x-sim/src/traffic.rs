@@ -350,14 +350,13 @@ impl TrafficMeter {
         id: &str,
         d_m: f64,
     ) -> Option<dsh::QueueTruth> {
-        let p = &self.params;
-        let mut slow: Vec<f64> = vehicles
-            .iter()
-            .filter(|v| v.id != id && v.speed_mps < p.speed_threshold_mps)
-            .map(|v| v.along_m)
-            .collect();
-        slow.sort_by(f64::total_cmp);
-        let clusters = clusters(p, &slow);
+        let clusters = clusters(
+            &self.params,
+            vehicles
+                .iter()
+                .filter(|v| v.id != id)
+                .map(|v| (v.along_m, v.speed_mps)),
+        );
         let last = *clusters.last()?;
         let back = clusters
             .iter()
