@@ -3,6 +3,18 @@
 use super::*;
 use crate::config::{Gilbert, PairOverride};
 
+/// A frame's metadata at 20 dBm on channel 172.
+fn tx_meta(sender: u32, seq: u32, tx_time: Instant, position: GeoPos) -> TxMeta {
+    TxMeta {
+        sender: NodeId(sender),
+        seq,
+        tx_time,
+        position,
+        tx_power_dbm: 20.0,
+        channel: 172,
+    }
+}
+
 #[test]
 fn pdr_table_interpolates_and_ends() {
     let t = [[100.0, 1.0], [500.0, 0.5], [900.0, 0.0], [1000.0, 0.0]];
@@ -86,14 +98,7 @@ fn pair_state_is_bounded_and_genuine_neighbours_keep_theirs() {
     };
     let mut m = RadioModel::new(&c, 1, NodeId(2), Instant::ZERO).unwrap();
     let here = GeoPos::new(40.0, -83.0);
-    let frame = |sender: u32, i: u64| TxMeta {
-        sender: NodeId(sender),
-        seq: i as u32,
-        tx_time: Instant::from_millis(i),
-        position: here,
-        tx_power_dbm: 20.0,
-        channel: 172,
-    };
+    let frame = |sender: u32, i: u64| tx_meta(sender, i as u32, Instant::from_millis(i), here);
     // A genuine neighbour every 10th frame, a made-up id on every other.
     for i in 0..50_000u64 {
         let sender = if i % 10 == 0 { 1 } else { 100_000 + i as u32 };
@@ -123,14 +128,7 @@ fn frames_stamped_ahead_do_not_hold_back_the_genuine_sender() {
     let t0 = Instant::from_millis(1_000_000);
     let mut m = RadioModel::new(&c, 1, NodeId(2), t0).unwrap();
     let here = GeoPos::new(40.0, -83.0);
-    let meta = |tx_ms: u64| TxMeta {
-        sender: NodeId(1),
-        seq: 0,
-        tx_time: t0 + std::time::Duration::from_millis(tx_ms),
-        position: here,
-        tx_power_dbm: 20.0,
-        channel: 172,
-    };
+    let meta = |tx_ms: u64| tx_meta(1, 0, t0 + std::time::Duration::from_millis(tx_ms), here);
     for k in 0..50u64 {
         let now = t0 + std::time::Duration::from_millis(100 * k + 1);
         // A spoofed empty frame under sender 1's id, stamped 950 ms ahead.
@@ -162,14 +160,7 @@ fn parked_streams_draw_what_ready_ones_draw() {
     let here = GeoPos::new(40.0, -83.0);
     // About 850 m: -92 dBm on average against -94 dBm of sensitivity.
     let there = GeoPos::new(40.0, -82.99);
-    let frame = |sender: u32, ms: u64| TxMeta {
-        sender: NodeId(sender),
-        seq: ms as u32,
-        tx_time: Instant::from_millis(ms),
-        position: there,
-        tx_power_dbm: 20.0,
-        channel: 172,
-    };
+    let frame = |sender: u32, ms: u64| tx_meta(sender, ms as u32, Instant::from_millis(ms), there);
     // One place for a ready stream in one model, none in the other.
     static ONE: StreamBudget = StreamBudget::new(1);
     static NONE: StreamBudget = StreamBudget::new(0);
