@@ -1,4 +1,4 @@
-//! The roadside unit and the UAV-borne OBU as sans-IO nodes ([`v2x_link::Node`]).
+//! The roadside unit and the UAV-borne OBU as sans-IO nodes ([`v2x_node::Node`]).
 //!
 //! Both observe the scenario's queue (its ground truth, with optional
 //! measurement noise) and broadcast what they see, the messages their
@@ -31,9 +31,9 @@ use v2x_codec::domain::{
     SpeedHarmonization,
 };
 use v2x_codec::Message;
-use v2x_link::security::{Inbound, NodeSecurity, Outbound, VerifyCounts};
-use v2x_link::wsm::{self, DropCounts, DropReason, Implausible};
-use v2x_link::{GeoPos, Instant, Node, NodeId, RxInfo, Transmit, TxMeta};
+use v2x_node::security::{Inbound, NodeSecurity, Outbound, VerifyCounts};
+use v2x_node::wsm::{self, DropCounts, DropReason, Implausible};
+use v2x_node::{GeoPos, Instant, Node, NodeId, RxInfo, Transmit, TxMeta};
 use v2x_scenario::{Road, Scenario, Sends};
 
 /// Which node this is.
