@@ -46,6 +46,7 @@ pub mod access;
 pub mod clock;
 pub mod config;
 pub mod counters;
+#[cfg(target_os = "linux")]
 pub mod delivery;
 pub mod receive;
 pub mod receiver;

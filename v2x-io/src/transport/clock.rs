@@ -118,7 +118,7 @@ pub(super) async fn hold_until(due: std::time::Instant, spin: std::time::Duratio
             tokio::time::sleep(left - far).await;
         } else {
             #[cfg(target_os = "linux")]
-            super::delivery::sleep_until(due, spin);
+            sleep_until(due, spin);
             #[cfg(not(target_os = "linux"))]
             {
                 if left > spin {
@@ -129,6 +129,26 @@ pub(super) async fn hold_until(due: std::time::Instant, spin: std::time::Duratio
                 }
             }
         }
+    }
+}
+
+/// Blocks the calling thread until `deadline`: sleeps (timer slack 1 ns)
+/// to `spin` before it, then spins. The larger `spin`, the more a late
+/// wake-up (a loaded machine) is absorbed, at the cost of that much CPU.
+#[cfg(target_os = "linux")]
+pub fn sleep_until(deadline: std::time::Instant, spin: std::time::Duration) {
+    let now = std::time::Instant::now();
+    if deadline > now + spin {
+        let _ = nix::sys::prctl::set_timerslack(1);
+        std::thread::sleep(deadline - now - spin);
+    }
+    spin_until(deadline);
+}
+
+/// Busy-waits on the monotonic clock until `deadline`.
+pub(super) fn spin_until(deadline: std::time::Instant) {
+    while std::time::Instant::now() < deadline {
+        std::hint::spin_loop();
     }
 }
 

@@ -41,7 +41,7 @@ use nix::sys::time::TimeSpec;
 use nix::sys::timerfd::{ClockId, Expiration, TimerFd, TimerFlags, TimerSetTimeFlags};
 use tokio::sync::{mpsc, oneshot, watch};
 
-use super::clock::{unix_now, Clock};
+use super::clock::{spin_until, unix_now, Clock};
 use super::config::{RECV_BATCH, RECV_BUFFER};
 use super::counters::{Counters, SharedCounters};
 use super::receive::{deliver_due, handle};
@@ -168,25 +168,6 @@ impl DeadlineTimer {
                 return Ok(());
             }
         }
-    }
-}
-
-/// Blocks the calling thread until `deadline`: sleeps (timer slack 1 ns)
-/// to `spin` before it, then spins. The larger `spin`, the more a late
-/// wake-up (a loaded machine) is absorbed, at the cost of that much CPU.
-pub fn sleep_until(deadline: std::time::Instant, spin: Duration) {
-    let now = std::time::Instant::now();
-    if deadline > now + spin {
-        let _ = nix::sys::prctl::set_timerslack(1);
-        std::thread::sleep(deadline - now - spin);
-    }
-    spin_until(deadline);
-}
-
-/// Busy-waits on the monotonic clock until `deadline`.
-fn spin_until(deadline: std::time::Instant) {
-    while std::time::Instant::now() < deadline {
-        std::hint::spin_loop();
     }
 }
 

@@ -37,8 +37,8 @@ use rand_chacha::ChaCha8Rng;
 
 use v2x_node::types::NodeId;
 
+use super::arith::{min_sinr, BusyWindows, Edca, CBR_WINDOW_US, PREAMBLE_DETECT_SNR_DB};
 use crate::config::LinkConfig;
-use crate::dot11p::{min_sinr, BusyWindows, Edca, CBR_WINDOW_US, PREAMBLE_DETECT_SNR_DB};
 use crate::loss::LossReason;
 use crate::ofdm::{airtime_us, SLOT_US};
 use crate::propagation::mw;

@@ -13,8 +13,8 @@ use rand_chacha::ChaCha8Rng;
 use v2x_node::node::Transmit;
 use v2x_node::types::{GeoPos, Instant, NodeId, TxMeta};
 
+use super::arith::{BusyWindows, Edca, PREAMBLE_DETECT_SNR_DB};
 use crate::config::LinkConfig;
-use crate::dot11p::{BusyWindows, Edca, PREAMBLE_DETECT_SNR_DB};
 use crate::loss::{Delivery, LossReason};
 use crate::model::channel_cutoff_m;
 use crate::ofdm::SLOT_US;
