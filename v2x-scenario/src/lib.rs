@@ -24,6 +24,7 @@ pub mod validate;
 
 pub use geometry::{LatLon, RoadGeometry};
 pub use overrides::{apply_set, SetError};
+pub use ranges::MAX_TRAFFIC_VEHICLES;
 pub use schema::{
     Bottleneck, BottleneckKind, Congestion, CongestionAlgorithm, Detection, DetectionSource,
     DshTable, Ego, EgoEngine, Gilbert, Jitter, LinkConfig, LinkModel, Outage, PairOverride, Queue,
@@ -31,4 +32,4 @@ pub use schema::{
 };
 pub use security::{AttackKind, Attacker, SecurityMode, SecurityTable};
 pub use sends::{MessageKind, Sends};
-pub use validate::{ScenarioError, MAX_TRAFFIC_VEHICLES};
+pub use validate::ScenarioError;

@@ -20,6 +20,11 @@ pub struct Range {
 }
 
 impl Range {
+    /// Any finite number > 0 (`(0, f64::MAX]`).
+    pub const POSITIVE: Range = Range::above(0.0, f64::MAX);
+    /// Any finite number >= 0 (`[0, f64::MAX]`).
+    pub const NON_NEGATIVE: Range = Range::closed(0.0, f64::MAX);
+
     /// `[min, max]`.
     pub const fn closed(min: f64, max: f64) -> Self {
         Range {
@@ -78,47 +83,44 @@ pub const MAX_STEPS: f64 = 10_000_000.0;
 /// arithmetic saturates.
 pub const MAX_START_UNIX_MS: u64 = 32_503_680_000_000;
 
+/// At most this many background cars (a sanity bound on `traffic.vehicles`).
+pub const MAX_TRAFFIC_VEHICLES: u32 = 100_000;
+
 const SPEED: Range = Range::closed(0.0, 100.0);
 const ACCEL: Range = Range::above(0.0, 20.0);
 const ALONG: Range = Range::closed(-1.0e7, 1.0e7);
 const VALIDITY: Range = Range::above(0.0, 3600.0);
 const NOISE: Range = Range::closed(0.0, 1000.0);
 const INTERVAL_MS: Range = Range::closed(1.0, 60_000.0);
+const LAT: Range = Range::closed(-90.0, 90.0);
+const LON: Range = Range::closed(-180.0, 180.0);
+/// Speeds that must be > 0 (m/s), and gains (1/s).
+const POSITIVE_100: Range = Range::above(0.0, 100.0);
+/// Offsets along the road from a moving point (m).
+const OFFSET: Range = Range::closed(-1.0e4, 1.0e4);
+/// Scenario times (s).
+const TIME_S: Range = Range::closed(0.0, MAX_DURATION_S);
+/// Shares of the vehicles.
+const SHARE: Range = Range::closed(0.0, 1.0);
+/// Sigmoid steepness (1/m).
+const STEEPNESS: Range = Range::closed(1.0e-4, 100.0);
+/// An hour or less, in ms.
+const HOUR_MS: Range = Range::closed(0.0, 3_600_000.0);
 
 /// Checks every numeric field of `s` against its range.
 pub fn check(s: &Scenario) -> Result<(), OutOfRange> {
     let mut c = Checker::default();
-    c.field(
-        "road.origin.lat",
-        s.road.origin.lat,
-        Range::closed(-90.0, 90.0),
-    );
-    c.field(
-        "road.origin.lon",
-        s.road.origin.lon,
-        Range::closed(-180.0, 180.0),
-    );
+    c.field("road.origin.lat", s.road.origin.lat, LAT);
+    c.field("road.origin.lon", s.road.origin.lon, LON);
     c.field(
         "road.heading_deg",
         s.road.heading_deg,
         Range::closed(-360.0, 360.0),
     );
-    c.field(
-        "road.speed_limit_mps",
-        s.road.speed_limit_mps,
-        Range::above(0.0, 100.0),
-    );
+    c.field("road.speed_limit_mps", s.road.speed_limit_mps, POSITIVE_100);
     for (i, [lat, lon]) in s.road.points.iter().flatten().enumerate() {
-        c.field(
-            format!("road.points.{i}.0"),
-            *lat,
-            Range::closed(-90.0, 90.0),
-        );
-        c.field(
-            format!("road.points.{i}.1"),
-            *lon,
-            Range::closed(-180.0, 180.0),
-        );
+        c.field(format!("road.points.{i}.0"), *lat, LAT);
+        c.field(format!("road.points.{i}.1"), *lon, LON);
     }
     c.field("ego.start_m", s.ego.start_m, ALONG);
     c.field("ego.speed_mps", s.ego.speed_mps, SPEED);
@@ -132,24 +134,21 @@ pub fn check(s: &Scenario) -> Result<(), OutOfRange> {
     );
     for (i, r) in s.rsu.iter().enumerate() {
         c.field(format!("rsu.{i}.position_m"), r.position_m, ALONG);
-        c.field(
-            format!("rsu.{i}.tx_interval_ms"),
-            r.tx_interval_ms as f64,
-            INTERVAL_MS,
+        c.sender(
+            &format!("rsu.{i}"),
+            r.tx_interval_ms,
+            r.validity_s,
+            r.noise_m,
         );
-        c.field(format!("rsu.{i}.validity_s"), r.validity_s, VALIDITY);
-        c.field(format!("rsu.{i}.noise_m"), r.noise_m, NOISE);
     }
     if let Some(u) = &s.uav {
         c.field("uav.altitude_m", u.altitude_m, Range::closed(0.0, 10_000.0));
         c.field("uav.speed_mps", u.speed_mps, SPEED);
-        c.field("uav.offset_m", u.offset_m, Range::closed(-1.0e4, 1.0e4));
+        c.field("uav.offset_m", u.offset_m, OFFSET);
         if let Some(start) = u.start_m {
             c.field("uav.start_m", start, ALONG);
         }
-        c.field("uav.tx_interval_ms", u.tx_interval_ms as f64, INTERVAL_MS);
-        c.field("uav.validity_s", u.validity_s, VALIDITY);
-        c.field("uav.noise_m", u.noise_m, NOISE);
+        c.sender("uav", u.tx_interval_ms, u.validity_s, u.noise_m);
         c.field(
             "uav.camera_fov_deg",
             u.camera_fov_deg,
@@ -168,7 +167,7 @@ pub fn check(s: &Scenario) -> Result<(), OutOfRange> {
         c.field(
             "uav.queue_speed_threshold_mps",
             u.queue_speed_threshold_mps,
-            Range::above(0.0, 100.0),
+            POSITIVE_100,
         );
     }
     if let Some(t) = &s.traffic {
@@ -195,13 +194,13 @@ pub fn check(s: &Scenario) -> Result<(), OutOfRange> {
             c.field(format!("traffic.loops_m.{i}"), *x, ALONG);
         }
         if let Some(p) = t.penetration {
-            c.field("traffic.penetration", p, Range::closed(0.0, 1.0));
+            c.field("traffic.penetration", p, SHARE);
         }
         if let Some(w) = t.warmup_s {
-            c.field("traffic.warmup_s", w, Range::closed(0.0, MAX_DURATION_S));
+            c.field("traffic.warmup_s", w, TIME_S);
         }
         if let Some(p) = t.dsh_share {
-            c.field("traffic.dsh_share", p, Range::closed(0.0, 1.0));
+            c.field("traffic.dsh_share", p, SHARE);
         }
         c.field(
             "traffic.tx_jitter_ms",
@@ -215,11 +214,7 @@ pub fn check(s: &Scenario) -> Result<(), OutOfRange> {
                 b.length_m,
                 Range::above(0.0, 10_000.0),
             );
-            c.field(
-                "traffic.bottleneck.start_s",
-                b.start_s,
-                Range::closed(0.0, MAX_DURATION_S),
-            );
+            c.field("traffic.bottleneck.start_s", b.start_s, TIME_S);
         }
     }
     c.field("info.age_s", s.info.age_s, Range::closed(0.0, 3600.0));
@@ -240,13 +235,13 @@ pub fn check(s: &Scenario) -> Result<(), OutOfRange> {
     c.field(
         "dsh.step_sigmoid_k_per_m",
         d.step_sigmoid_k_per_m,
-        Range::closed(1.0e-4, 100.0),
+        STEEPNESS,
     );
     // k = 0 is a flat line: the car would meet the queue at full speed.
     c.field(
         "dsh.single_sigmoid_k_per_m",
         d.single_sigmoid_k_per_m,
-        Range::closed(1.0e-4, 100.0),
+        STEEPNESS,
     );
     c.field(
         "dsh.single_sigmoid_ref_length_m",
@@ -258,11 +253,7 @@ pub fn check(s: &Scenario) -> Result<(), OutOfRange> {
         d.replan_position_m,
         Range::above(0.0, 1.0e4),
     );
-    c.field(
-        "dsh.replan_speed_mps",
-        d.replan_speed_mps,
-        Range::above(0.0, 100.0),
-    );
+    c.field("dsh.replan_speed_mps", d.replan_speed_mps, POSITIVE_100);
     c.field(
         "dsh.fusion_window_s",
         d.fusion_window_s,
@@ -275,7 +266,7 @@ pub fn check(s: &Scenario) -> Result<(), OutOfRange> {
         Range::closed(1.0, 1.0e6),
     );
     let v = &s.vehicle;
-    c.field("vehicle.kp_per_s", v.kp_per_s, Range::above(0.0, 100.0));
+    c.field("vehicle.kp_per_s", v.kp_per_s, POSITIVE_100);
     c.field("vehicle.a_dec_max_mps2", v.a_dec_max_mps2, ACCEL);
     c.field("vehicle.a_acc_max_mps2", v.a_acc_max_mps2, ACCEL);
     c.field("vehicle.tau_s", v.tau_s, Range::closed(0.0, 10.0));
@@ -293,7 +284,7 @@ pub fn check(s: &Scenario) -> Result<(), OutOfRange> {
     );
     c.field("driver.max_decel_mps2", dr.max_decel_mps2, ACCEL);
     c.field("driver.recovery_accel_mps2", dr.recovery_accel_mps2, ACCEL);
-    c.field("driver.kp_per_s", dr.kp_per_s, Range::above(0.0, 100.0));
+    c.field("driver.kp_per_s", dr.kp_per_s, POSITIVE_100);
     c.field(
         "driver.hold_decel_mps2",
         dr.hold_decel_mps2,
@@ -332,11 +323,7 @@ pub fn check(s: &Scenario) -> Result<(), OutOfRange> {
         sec.max_age_ms as f64,
         Range::closed(1.0, 3_600_000.0),
     );
-    c.field(
-        "security.max_ahead_ms",
-        sec.max_ahead_ms as f64,
-        Range::closed(0.0, 3_600_000.0),
-    );
+    c.field("security.max_ahead_ms", sec.max_ahead_ms as f64, HOUR_MS);
     for (i, a) in s.attacker.iter().enumerate() {
         c.field(format!("attacker.{i}.position_m"), a.position_m, ALONG);
         c.field(
@@ -344,16 +331,8 @@ pub fn check(s: &Scenario) -> Result<(), OutOfRange> {
             a.rate_hz,
             Range::above(0.0, 1000.0),
         );
-        c.field(
-            format!("attacker.{i}.delay_ms"),
-            a.delay_ms as f64,
-            Range::closed(0.0, 3_600_000.0),
-        );
-        c.field(
-            format!("attacker.{i}.lead_m"),
-            a.lead_m,
-            Range::closed(-1.0e4, 1.0e4),
-        );
+        c.field(format!("attacker.{i}.delay_ms"), a.delay_ms as f64, HOUR_MS);
+        c.field(format!("attacker.{i}.lead_m"), a.lead_m, OFFSET);
     }
     c.finish()
 }
@@ -373,6 +352,14 @@ impl Checker {
                 range,
             });
         }
+    }
+
+    /// The keys an RSU and the UAV share, below `prefix` (`rsu.0`, `uav`).
+    fn sender(&mut self, prefix: &str, tx_interval_ms: u64, validity_s: f64, noise_m: f64) {
+        let key = |name: &str| format!("{prefix}.{name}");
+        self.field(key("tx_interval_ms"), tx_interval_ms as f64, INTERVAL_MS);
+        self.field(key("validity_s"), validity_s, VALIDITY);
+        self.field(key("noise_m"), noise_m, NOISE);
     }
 
     fn finish(self) -> Result<(), OutOfRange> {

@@ -86,15 +86,20 @@ pub struct Scenario {
 }
 
 impl Scenario {
+    /// The `[traffic]` table when SUMO drives it.
+    pub(crate) fn sumo_traffic(&self) -> Option<&Traffic> {
+        self.traffic
+            .as_ref()
+            .filter(|t| t.engine == TrafficEngine::Sumo)
+    }
+
     /// The SUMO freeway's extent along the road `(from_m, to_m)`.
     pub fn sumo_extent(&self) -> Option<(f64, f64)> {
-        let t = self.traffic.as_ref()?;
-        (t.engine == TrafficEngine::Sumo).then(|| {
-            (
-                t.from_m.unwrap_or(0.0),
-                t.to_m.unwrap_or_else(|| self.end_m()),
-            )
-        })
+        let t = self.sumo_traffic()?;
+        Some((
+            t.from_m.unwrap_or(0.0),
+            t.to_m.unwrap_or_else(|| self.end_m()),
+        ))
     }
 }
 

@@ -1,208 +1,18 @@
 //! Loading a scenario: TOML text, then the `--set` overrides, then the schema, then the
 //! checks serde cannot make; every failure is a [`ScenarioError`] naming the key.
 
-use std::path::{Path, PathBuf};
+mod error;
+mod ids;
+mod sumo;
 
-use crate::overrides::{apply_set, SetError};
-use crate::schema::{BottleneckKind, LinkModel, Scenario, TrafficEngine};
+use std::path::Path;
 
-/// At most this many background cars (a sanity bound on `traffic.vehicles`).
-pub const MAX_TRAFFIC_VEHICLES: u32 = 100_000;
+use crate::overrides::apply_set;
+use crate::ranges::{self, Range};
+use crate::schema::{CongestionAlgorithm, LinkModel, Scenario, TrafficReceive, UavDetection};
 
-/// The ego vehicle's node id (the runners' `EGO_ID`), which traffic must not take.
-const EGO_NODE_ID: u32 = 100;
-
-/// Why a scenario could not be loaded.
-#[derive(Debug, thiserror::Error)]
-pub enum ScenarioError {
-    /// The file could not be read.
-    #[error("cannot read scenario {}", path.display())]
-    Read {
-        /// The file.
-        path: PathBuf,
-        /// Why.
-        #[source]
-        source: std::io::Error,
-    },
-    /// Something is wrong inside a scenario file.
-    #[error("in {}", path.display())]
-    InFile {
-        /// The file.
-        path: PathBuf,
-        /// What.
-        #[source]
-        source: Box<ScenarioError>,
-    },
-    /// The text is not TOML.
-    #[error("invalid TOML")]
-    Toml(#[source] toml::de::Error),
-    /// A `--set` override could not be applied.
-    #[error(transparent)]
-    Set(#[from] SetError),
-    /// The document does not fit the schema (unknown key, wrong type, missing key).
-    #[error("invalid scenario")]
-    Schema(#[source] toml::de::Error),
-    /// A value that must be a finite number > 0.
-    #[error("{key} must be a positive number, got {value}")]
-    NotPositive {
-        /// The dotted key.
-        key: &'static str,
-        /// Its value.
-        value: f64,
-    },
-    /// `detection = ["loops"]` without SUMO's loops to read.
-    #[error(
-        "rsu {0}: detection = [\"loops\"] reads SUMO's induction loops: it needs [traffic] \
-         engine = \"sumo\" and traffic.loops_m"
-    )]
-    LoopsDetection(u32),
-    /// `[uav] detection = "camera"` without SUMO's vehicles to see.
-    #[error(
-        "uav {0}: detection = \"camera\" sees SUMO's vehicles: it needs [traffic] engine = \"sumo\""
-    )]
-    CameraDetection(u32),
-    /// A value that must be a finite number >= 0.
-    #[error("{key} must be a non-negative number, got {value}")]
-    NotNonNegative {
-        /// The dotted key.
-        key: &'static str,
-        /// Its value.
-        value: f64,
-    },
-    /// A speed below zero.
-    #[error("{key} must not be negative, got {value}")]
-    NegativeSpeed {
-        /// The dotted key.
-        key: &'static str,
-        /// Its value.
-        value: f64,
-    },
-    /// A value that must be finite.
-    #[error("{key} must be a finite number, got {value}")]
-    NotFinite {
-        /// The dotted key.
-        key: &'static str,
-        /// Its value.
-        value: f64,
-    },
-    /// An interval of zero.
-    #[error("{key} must be positive, got 0")]
-    ZeroInterval {
-        /// The dotted key.
-        key: &'static str,
-    },
-    /// The front of the queue upstream of its back.
-    #[error("queue.front_m ({front_m}) must not be upstream of queue.back_m ({back_m})")]
-    QueueReversed {
-        /// `queue.back_m`.
-        back_m: f64,
-        /// `queue.front_m`.
-        front_m: f64,
-    },
-    /// A polyline road with fewer than two points.
-    #[error("road.points needs at least two points, got {0}")]
-    TooFewRoadPoints(usize),
-    /// Too many background cars.
-    #[error("traffic.vehicles must be at most {MAX_TRAFFIC_VEHICLES}, got {0}")]
-    TooManyVehicles(u32),
-    /// Background-car ids past `u32::MAX`.
-    #[error("traffic.id_base ({id_base}) + traffic.vehicles ({vehicles}) overflows a node id")]
-    IdOverflow {
-        /// `traffic.id_base`.
-        id_base: u32,
-        /// `traffic.vehicles`.
-        vehicles: u32,
-    },
-    /// Two nodes (RSUs, the UAV, the ego, attackers) with the same id.
-    #[error("node id {0} is used twice (rsu, uav, attacker ids and the ego's 100 must differ)")]
-    DuplicateNodeId(u32),
-    /// Background-car ids that include another node's.
-    #[error("traffic ids {first}..{end} include node id {id}, which is taken")]
-    IdTaken {
-        /// First background-car id.
-        first: u64,
-        /// One past the last.
-        end: u64,
-        /// The other node's id (an RSU, the UAV or the ego vehicle).
-        id: u32,
-    },
-    /// `[congestion]` with what it cannot work with.
-    #[error("congestion.algorithm = \"j2945_1\" {0}")]
-    Congestion(&'static str),
-    /// A `[traffic]` key that the table's engine does not use.
-    #[error("traffic.{key} applies only to traffic.engine = \"{engine}\"")]
-    WrongEngine {
-        /// The key, within `[traffic]`.
-        key: &'static str,
-        /// The engine that uses it.
-        engine: &'static str,
-    },
-    /// A key that the bottleneck's kind needs.
-    #[error("traffic.bottleneck.{key} is required for kind = \"{kind}\"")]
-    MissingKey {
-        /// The key, within `traffic.bottleneck`.
-        key: &'static str,
-        /// The kind.
-        kind: &'static str,
-    },
-    /// A key that the bottleneck's kind does not use.
-    #[error("traffic.bottleneck.{key} does not apply to kind = \"{kind}\"")]
-    ExtraKey {
-        /// The key, within `traffic.bottleneck`.
-        key: &'static str,
-        /// The kind.
-        kind: &'static str,
-    },
-    /// A lane count that leaves no lane open, or removes none.
-    #[error("traffic.bottleneck.{key} must be in [1, {max}] (fewer than traffic.lanes = {lanes}), got {value}")]
-    BottleneckLanes {
-        /// `lanes_after` or `lanes_closed`.
-        key: &'static str,
-        /// Its value.
-        value: u32,
-        /// traffic.lanes - 1.
-        max: u32,
-        /// traffic.lanes.
-        lanes: u32,
-    },
-    /// A SUMO freeway position outside the freeway.
-    #[error("{key} = {value} must lie inside the SUMO freeway [traffic.from_m, traffic.to_m] = [{from_m}, {to_m}], {margin_m} m from either end")]
-    OutsideFreeway {
-        /// The dotted key.
-        key: String,
-        /// Its value.
-        value: f64,
-        /// Start of the freeway.
-        from_m: f64,
-        /// End of the freeway.
-        to_m: f64,
-        /// Distance kept from its ends.
-        margin_m: f64,
-    },
-    /// A SUMO freeway shorter than 100 m.
-    #[error("traffic.to_m ({to_m}) must be at least 100 m past traffic.from_m ({from_m})")]
-    FreewayTooShort {
-        /// Start.
-        from_m: f64,
-        /// End.
-        to_m: f64,
-    },
-    /// A SUMO step that is not a whole number of milliseconds.
-    #[error("run.dt_s / traffic.sumo_step_divisor = {step_s} s must be a whole number of milliseconds (SUMO's step length)")]
-    SumoStep {
-        /// The SUMO step (s).
-        step_s: f64,
-    },
-    /// `ego.engine = "sumo"` without what it needs.
-    #[error("ego.engine = \"sumo\" {0}")]
-    EgoSumo(String),
-    /// A bad `[link]` value.
-    #[error(transparent)]
-    Link(#[from] v2x_link::config::ConfigError),
-    /// A numeric field outside its physical range.
-    #[error(transparent)]
-    OutOfRange(#[from] crate::ranges::OutOfRange),
-}
+pub use crate::ranges::MAX_TRAFFIC_VEHICLES;
+pub use error::ScenarioError;
 
 impl Scenario {
     /// Parses TOML text, applying `--set` overrides first, and checks it. Builds the
@@ -232,18 +42,15 @@ impl Scenario {
 
     /// Checks the values serde cannot, returning the first problem.
     pub fn validate(&self) -> Result<(), ScenarioError> {
-        let positive = [
+        for (key, value) in [
             ("road.speed_limit_mps", self.road.speed_limit_mps),
             ("run.duration_s", self.run.duration_s),
             ("run.dt_s", self.run.dt_s),
             ("dsh.activation_range_m", self.dsh.activation_range_m),
             ("dsh.step_dv_mps", self.dsh.step_dv_mps),
             ("info.interval_s", self.info.interval_s),
-        ];
-        for (key, value) in positive {
-            if !(value.is_finite() && value > 0.0) {
-                return Err(ScenarioError::NotPositive { key, value });
-            }
+        ] {
+            positive(key, value)?;
         }
         if self.queue.front_m < self.queue.back_m {
             return Err(ScenarioError::QueueReversed {
@@ -265,38 +72,18 @@ impl Scenario {
             }
         }
         for r in &self.rsu {
-            let loops = self
-                .traffic
-                .as_ref()
-                .is_some_and(|t| t.engine == crate::TrafficEngine::Sumo && !t.loops_m.is_empty());
+            let loops = self.sumo_traffic().is_some_and(|t| !t.loops_m.is_empty());
             if r.detection.loops && !loops {
                 return Err(ScenarioError::LoopsDetection(r.id));
             }
-            let v = r.queue_speed_threshold_mps;
-            if !(v.is_finite() && v > 0.0) {
-                return Err(ScenarioError::NotPositive {
-                    key: "rsu.queue_speed_threshold_mps",
-                    value: v,
-                });
-            }
+            positive("rsu.queue_speed_threshold_mps", r.queue_speed_threshold_mps)?;
         }
         if let Some(u) = &self.uav {
-            let sumo = self
-                .traffic
-                .as_ref()
-                .is_some_and(|t| t.engine == crate::TrafficEngine::Sumo);
-            if u.detection == crate::UavDetection::Camera && !sumo {
+            if u.detection == UavDetection::Camera && self.sumo_traffic().is_none() {
                 return Err(ScenarioError::CameraDetection(u.id));
             }
         }
-        let mut seen = std::collections::BTreeSet::new();
-        let nodes = self.rsu.iter().map(|r| r.id);
-        let nodes = nodes.chain(self.uav.map(|u| u.id)).chain([EGO_NODE_ID]);
-        for id in nodes.chain(self.attacker.iter().map(|a| a.id)) {
-            if !seen.insert(id) {
-                return Err(ScenarioError::DuplicateNodeId(id));
-            }
-        }
+        ids::check_unique(self)?;
         if let Some(t) = &self.traffic {
             if t.vehicles > MAX_TRAFFIC_VEHICLES {
                 return Err(ScenarioError::TooManyVehicles(t.vehicles));
@@ -305,7 +92,7 @@ impl Scenario {
                 ("traffic.spacing_m", t.spacing_m),
                 ("traffic.speed_mps", t.speed_mps),
             ] {
-                if !(value.is_finite() && value >= 0.0) {
+                if !Range::NON_NEGATIVE.contains(value) {
                     return Err(ScenarioError::NotNonNegative { key, value });
                 }
             }
@@ -327,79 +114,19 @@ impl Scenario {
                     vehicles: t.vehicles,
                 });
             }
-            let taken = self
-                .rsu
-                .iter()
-                .map(|r| r.id)
-                .chain(self.uav.map(|u| u.id))
-                .chain(self.attacker.iter().map(|a| a.id))
-                .chain([EGO_NODE_ID]);
-            for id in taken {
-                if ids.contains(&u64::from(id)) {
-                    return Err(ScenarioError::IdTaken {
-                        first: ids.start,
-                        end: ids.end,
-                        id,
-                    });
-                }
-            }
+            ids::check_free(self, ids)?;
         }
         self.link.validate()?;
-        crate::ranges::check(self)?;
+        ranges::check(self)?;
         self.check_congestion()?;
         self.check_sumo()?;
         self.check_sumo_ego()
     }
 
-    /// The ego as one of SUMO's vehicles: SUMO, an emulated link, a
-    /// departure on the freeway's first edge at no more than the limit,
-    /// and a scored section that ends on the freeway.
-    fn check_sumo_ego(&self) -> Result<(), ScenarioError> {
-        if self.ego.engine != crate::EgoEngine::Sumo {
-            return Ok(());
-        }
-        let err = |s: String| Err(ScenarioError::EgoSumo(s));
-        let Some((from_m, to_m)) = self.sumo_extent() else {
-            return err("needs [traffic] engine = \"sumo\"".into());
-        };
-        if self.link.model == LinkModel::Ideal {
-            return err(
-                "needs an emulated link (link.model other than \"ideal\"): the ideal-information \
-                 loop runs without SUMO"
-                    .into(),
-            );
-        }
-        let first_edge_end = self
-            .traffic
-            .as_ref()
-            .and_then(|t| t.bottleneck)
-            .map_or(to_m, |b| b.position_m);
-        let x = self.ego.start_m;
-        if !(x >= from_m && x < first_edge_end) {
-            return err(format!(
-                "departs on the freeway's first edge: ego.start_m ({x}) must be in \
-                 [traffic.from_m, the bottleneck or traffic.to_m) = [{from_m}, {first_edge_end})"
-            ));
-        }
-        if self.ego.speed_mps > self.road.speed_limit_mps {
-            return err(format!(
-                "departs at most at the speed limit: ego.speed_mps ({}) > road.speed_limit_mps ({})",
-                self.ego.speed_mps, self.road.speed_limit_mps
-            ));
-        }
-        if self.end_m() > to_m {
-            return err(format!(
-                "is scored on SUMO's road: the section's end ({}) must not be past traffic.to_m ({to_m})",
-                self.end_m()
-            ));
-        }
-        Ok(())
-    }
-
     /// J2945/1 reads the channel busy ratio and the density of the cars
     /// heard: it needs the channel model and cars that listen.
     fn check_congestion(&self) -> Result<(), ScenarioError> {
-        if self.congestion.algorithm == crate::CongestionAlgorithm::Off {
+        if self.congestion.algorithm == CongestionAlgorithm::Off {
             return Ok(());
         }
         if self.link.model != LinkModel::Channel {
@@ -410,132 +137,20 @@ impl Scenario {
         match &self.traffic {
             // The ego's BSMs alone.
             None => Ok(()),
-            Some(t) if t.receive == crate::TrafficReceive::None => Err(ScenarioError::Congestion(
+            Some(t) if t.receive == TrafficReceive::None => Err(ScenarioError::Congestion(
                 "needs traffic.receive = \"decode\" (it counts the cars heard)",
             )),
             Some(_) => Ok(()),
         }
     }
+}
 
-    /// The `[traffic]` keys of each engine, and the SUMO freeway's geometry.
-    fn check_sumo(&self) -> Result<(), ScenarioError> {
-        let Some(t) = &self.traffic else {
-            return Ok(());
-        };
-        let sumo_keys = [
-            ("lanes", t.lanes.is_some()),
-            ("demand_veh_per_h", t.demand_veh_per_h.is_some()),
-            ("from_m", t.from_m.is_some()),
-            ("to_m", t.to_m.is_some()),
-            ("bottleneck", t.bottleneck.is_some()),
-            ("sumo_step_divisor", t.sumo_step_divisor.is_some()),
-            ("loops_m", !t.loops_m.is_empty()),
-            ("penetration", t.penetration.is_some()),
-            ("dsh_share", t.dsh_share.is_some()),
-            ("boq_reference_m", t.boq_reference_m.is_some()),
-            ("warmup_s", t.warmup_s.is_some()),
-        ];
-        if t.engine == TrafficEngine::Platoon {
-            if let Some((key, _)) = sumo_keys.iter().find(|(_, set)| *set) {
-                return Err(ScenarioError::WrongEngine {
-                    key,
-                    engine: "sumo",
-                });
-            }
-            return Ok(());
-        }
-        if t.vehicles != 0 {
-            return Err(ScenarioError::WrongEngine {
-                key: "vehicles",
-                engine: "platoon",
-            });
-        }
-        // SUMO's connected vehicles take the node ids from id_base up.
-        let taken = self.rsu.iter().map(|r| r.id).chain(self.uav.map(|u| u.id));
-        let taken = taken
-            .chain(self.attacker.iter().map(|a| a.id))
-            .chain([EGO_NODE_ID]);
-        for id in taken {
-            if id >= t.id_base {
-                return Err(ScenarioError::IdTaken {
-                    first: u64::from(t.id_base),
-                    end: u64::from(u32::MAX) + 1,
-                    id,
-                });
-            }
-        }
-        let step_s = self.run.dt_s / f64::from(t.sumo_step_divisor());
-        let ms = step_s * 1000.0;
-        if (ms - ms.round()).abs() > 1e-6 || ms.round() < 1.0 {
-            return Err(ScenarioError::SumoStep { step_s });
-        }
-        let Some((from_m, to_m)) = self.sumo_extent() else {
-            return Ok(());
-        };
-        let inside = |key: String, value: f64, margin_m: f64| {
-            if value >= from_m + margin_m && value <= to_m - margin_m {
-                Ok(())
-            } else {
-                Err(ScenarioError::OutsideFreeway {
-                    key,
-                    value,
-                    from_m,
-                    to_m,
-                    margin_m,
-                })
-            }
-        };
-        if to_m - from_m < 100.0 {
-            return Err(ScenarioError::FreewayTooShort { from_m, to_m });
-        }
-        for (i, &x) in t.loops_m.iter().enumerate() {
-            inside(format!("traffic.loops_m.{i}"), x, 1.0)?;
-        }
-        if let Some(x) = t.boq_reference_m {
-            inside("traffic.boq_reference_m".into(), x, 0.0)?;
-        }
-        if let Some(b) = &t.bottleneck {
-            let lanes = t.lanes();
-            let (kind, need, other, end) = match b.kind {
-                BottleneckKind::LaneDrop => (
-                    "lane_drop",
-                    ("lanes_after", b.lanes_after),
-                    ("lanes_closed", b.lanes_closed),
-                    b.position_m,
-                ),
-                BottleneckKind::Incident => (
-                    "incident",
-                    ("lanes_closed", b.lanes_closed),
-                    ("lanes_after", b.lanes_after),
-                    b.position_m + b.length_m,
-                ),
-            };
-            if other.1.is_some() {
-                return Err(ScenarioError::ExtraKey { key: other.0, kind });
-            }
-            if b.kind == BottleneckKind::LaneDrop && b.start_s != 0.0 {
-                return Err(ScenarioError::ExtraKey {
-                    key: "start_s",
-                    kind,
-                });
-            }
-            let Some(value) = need.1 else {
-                return Err(ScenarioError::MissingKey { key: need.0, kind });
-            };
-            if value == 0 || value >= lanes {
-                return Err(ScenarioError::BottleneckLanes {
-                    key: need.0,
-                    value,
-                    max: lanes.saturating_sub(1),
-                    lanes,
-                });
-            }
-            inside("traffic.bottleneck.position_m".into(), b.position_m, 50.0)?;
-            if b.kind == BottleneckKind::Incident {
-                inside("traffic.bottleneck.position_m + length_m".into(), end, 50.0)?;
-            }
-        }
+/// `value` must be a finite number > 0.
+fn positive(key: &'static str, value: f64) -> Result<(), ScenarioError> {
+    if Range::POSITIVE.contains(value) {
         Ok(())
+    } else {
+        Err(ScenarioError::NotPositive { key, value })
     }
 }
 
@@ -908,7 +523,7 @@ position_m = 1000.0
         assert_eq!(ok.congestion.algorithm, crate::CongestionAlgorithm::J2945_1);
         assert_eq!(
             load(&[]).unwrap().congestion.algorithm,
-            crate::CongestionAlgorithm::Off
+            CongestionAlgorithm::Off
         );
         for (sets, needs) in [
             (vec![cars], "link.model"),
