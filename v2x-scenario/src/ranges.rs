@@ -104,6 +104,8 @@ const TIME_S: Range = Range::closed(0.0, MAX_DURATION_S);
 const SHARE: Range = Range::closed(0.0, 1.0);
 /// Sigmoid steepness (1/m).
 const STEEPNESS: Range = Range::closed(1.0e-4, 100.0);
+/// An hour or less, in s.
+const HOUR_S: Range = Range::closed(0.0, 3600.0);
 /// An hour or less, in ms.
 const HOUR_MS: Range = Range::closed(0.0, 3_600_000.0);
 
@@ -217,7 +219,7 @@ pub fn check(s: &Scenario) -> Result<(), OutOfRange> {
             c.field("traffic.bottleneck.start_s", b.start_s, TIME_S);
         }
     }
-    c.field("info.age_s", s.info.age_s, Range::closed(0.0, 3600.0));
+    c.field("info.age_s", s.info.age_s, HOUR_S);
     c.field(
         "info.interval_s",
         s.info.interval_s,
@@ -254,11 +256,7 @@ pub fn check(s: &Scenario) -> Result<(), OutOfRange> {
         Range::above(0.0, 1.0e4),
     );
     c.field("dsh.replan_speed_mps", d.replan_speed_mps, POSITIVE_100);
-    c.field(
-        "dsh.fusion_window_s",
-        d.fusion_window_s,
-        Range::closed(0.0, 3600.0),
-    );
+    c.field("dsh.fusion_window_s", d.fusion_window_s, HOUR_S);
     c.field("dsh.max_validity_s", d.max_validity_s, VALIDITY);
     c.field(
         "dsh.max_reports",
