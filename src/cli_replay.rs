@@ -191,7 +191,7 @@ struct Report {
 /// sleep preempts; 1 ms of spin made the p99 lateness 2.4-3.9 ms where
 /// 200 µs gave 0.3-2.4 ms with both cores busy.)
 fn wait_until(at: Instant) {
-    v2x_io::transport::delivery::sleep_until(at, Duration::from_micros(200));
+    v2x_io::transport::clock::sleep_until(at, Duration::from_micros(200));
 }
 
 /// Runs `v2x replay`.
