@@ -8,6 +8,16 @@
 # input found by the fuzzer fails it (exit 1), with the input left in
 # fuzz/artifacts/<target>/ (copy it to tests/data/fuzz/ once fixed).
 #
+# The build's outputs are kept between runs on the same machine, outside
+# the clone: FUZZ_TARGET_DIR, by default a folder under
+# ${XDG_CACHE_HOME:-~/.cache}/v2x-fuzz named by a hash of the toolchain
+# (rustc -vV), cargo-fuzz's version and fuzz/Cargo.lock, so another
+# toolchain or other dependencies never find it; other such folders are
+# removed. Only what cargo can prove unchanged is reused (its fingerprints):
+# the registry dependencies, built with the sanitizer flags, which are most
+# of the build; the project's own crates of a new clone are new paths to
+# cargo and are built again. So a fresh machine pays the full build once.
+#
 # FUZZ_SECONDS: time cap per target (default 60; the run counts below
 # normally end a target first). FUZZ_BUDGET: seconds for
 # the whole phase, builds included (default 780: seven targets after a build
@@ -40,7 +50,21 @@ if ! cargo fuzz --version >/dev/null 2>&1; then
 fi
 cargo fuzz --version
 
-if ! cargo fuzz build >"$logs/build.log" 2>&1; then
+if [ -z "${FUZZ_TARGET_DIR:-}" ]; then
+  cache="${XDG_CACHE_HOME:-$HOME/.cache}/v2x-fuzz"
+  key=$({ rustc -vV; cargo fuzz --version; cat Cargo.lock; } | sha256sum | cut -c1-16)
+  FUZZ_TARGET_DIR="$cache/$key"
+  mkdir -p "$cache"
+  find "$cache" -mindepth 1 -maxdepth 1 -type d ! -name "$key" -exec rm -rf {} +
+  # Each clone's own crates add a set of their own: start afresh past 20 GB.
+  if [ -d "$FUZZ_TARGET_DIR" ] && [ "$(du -sm "$FUZZ_TARGET_DIR" | cut -f1)" -gt 20000 ]; then
+    rm -rf "$FUZZ_TARGET_DIR"
+  fi
+fi
+mkdir -p "$FUZZ_TARGET_DIR"
+echo "fuzz/run.sh: build outputs in $FUZZ_TARGET_DIR"
+
+if ! cargo fuzz build --target-dir "$FUZZ_TARGET_DIR" >"$logs/build.log" 2>&1; then
   tail -n 20 "$logs/build.log" >&2
   warn "this toolchain cannot build the fuzz targets"
 fi
@@ -60,7 +84,7 @@ for t in "${TARGETS[@]}"; do
   # -malloc_limit_mb: any single allocation above 64 MB is a finding (no
   # allocation may follow an attacker's length field); -timeout: an input
   # that takes 10 s is a hang.
-  cargo fuzz run "$t" "corpus/$t" -- \
+  cargo fuzz run --target-dir "$FUZZ_TARGET_DIR" "$t" "corpus/$t" -- \
     -seed="$SEED" -runs=$(( ${RUNS[$t]} * SCALE )) \
     -max_total_time="$per" -timeout=10 -rss_limit_mb=2048 -malloc_limit_mb=64 \
     -print_final_stats=1 >"$logs/$t.log" 2>&1
