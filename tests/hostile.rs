@@ -1,7 +1,7 @@
 //! Hostile input (issue 7, part 2), in a private network namespace the test
 //! makes itself: while `rsu-emulator --role rsu`, `--role uav` and
 //! `obu-agent` run quick.toml at `--time-scale 10`, the `flood` example
-//! (`v2x-link/examples/flood.rs`) sends to the group as fast as it can for
+//! (`v2x-io/examples/flood.rs`) sends to the group as fast as it can for
 //! several seconds: random bytes, truncated and bit-flipped valid frames,
 //! wrong magic and version, unknown messageIds, implausible QueueWarnings
 //! (BOQ behind FOQ, queue speed over the limit, positions 100 km away),
@@ -36,8 +36,8 @@ fn flood_bin() -> PathBuf {
     let path = dir.join(format!("flood{}", std::env::consts::EXE_SUFFIX));
     assert!(
         path.exists(),
-        "{} is missing: run `cargo test --workspace` (it builds v2x-link's examples) or \
-         `cargo build -p v2x-link --example flood`",
+        "{} is missing: run `cargo test --workspace` (it builds v2x-io's examples) or \
+         `cargo build -p v2x-io --example flood`",
         path.display()
     );
     path

@@ -6,7 +6,7 @@
 //! timer, measured on its own thread: no link frame, model, channel or
 //! hand-over.
 //!
-//! `cargo bench -p v2x-link --bench udp_latency` (about 75 s); `-- --json`
+//! `cargo bench -p v2x-io --bench udp_latency` (about 75 s); `-- --json`
 //! prints one JSON object per cell instead of the table (`rate`,
 //! `latency_ms`, `path`: `transport` or `floor`, `sent`, `delivered`,
 //! `p50_us`, `p99_us`, `max_us`, `min_us`). Without

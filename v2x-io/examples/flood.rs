@@ -32,7 +32,7 @@
 //! end.
 //!
 //! ```text
-//! cargo run -p v2x-link --example flood -- --duration-s 5 --start-at UNIX_MS --time-scale 10
+//! cargo run -p v2x-io --example flood -- --duration-s 5 --start-at UNIX_MS --time-scale 10
 //! ```
 
 use std::collections::{BTreeMap, VecDeque};

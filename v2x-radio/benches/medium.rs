@@ -1,5 +1,5 @@
 //! Frames per second through the in-memory medium:
-//! `cargo bench -p v2x-link --bench medium`.
+//! `cargo bench -p v2x-radio --bench medium`.
 //!
 //! Dense: one transmitter and 1, 10 or 1000 receivers, all in range, so each
 //! frame is scheduled and delivered N times. Sparse: 1000 nodes spread along

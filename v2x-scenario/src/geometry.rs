@@ -2,7 +2,7 @@
 //!
 //! A road is a polyline in the local east/north plane around its first point, in the
 //! workspace's one projection ([`GeoPos::enu_from`] and [`GeoPos::offset`] of
-//! `v2x-link`, mean Earth radius [`v2x_node::types::EARTH_RADIUS_M`]), so that
+//! `v2x-node`, mean Earth radius [`v2x_node::types::EARTH_RADIUS_M`]), so that
 //! positions on the road and the link's distances agree. [`RoadGeometry`] holds that
 //! polyline precomputed; [`crate::Road`] builds it once and keeps it.
 

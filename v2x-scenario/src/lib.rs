@@ -12,7 +12,7 @@
 //!   back in the link's projection ([`v2x_node::GeoPos`]), precomputed once per road.
 //!
 //! The crate is pure (no I/O but reading the scenario file, no clock): it depends on serde, toml, thiserror, the `dsh` parameter types and
-//! `v2x-link`'s `[link]` table and positions.
+//! `v2x-radio`'s `[link]` table and `v2x-node`'s positions.
 
 pub mod geometry;
 pub mod overrides;
