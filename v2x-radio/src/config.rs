@@ -268,6 +268,45 @@ fn non_negative(key: &str, v: f64) -> Result<(), ConfigError> {
     })
 }
 
+/// `v` finite and in `[lo, hi]`.
+fn within(key: &str, v: f64, lo: f64, hi: f64) -> Result<(), ConfigError> {
+    check(v.is_finite() && (lo..=hi).contains(&v), key, || {
+        format!("{v} must be finite and in [{lo}, {hi}]")
+    })
+}
+
+/// The longest latency or jitter scale (ms): a receiver refuses a frame
+/// stamped more than 60 s behind its clock, so a longer delay could never
+/// be delivered.
+pub const MAX_DELAY_MS: f64 = 60_000.0;
+/// The longest unit-disk range (m): beyond every road a scenario holds.
+pub const MAX_RANGE_M: f64 = 1.0e6;
+/// Transmit powers (dBm) a radio can have: DSRC's class D allows 33 dBm
+/// conducted and 44.8 dBm EIRP.
+pub const TX_POWER_DBM: (f64, f64) = (-30.0, 60.0);
+/// The 5.9 GHz channel numbers (5850-5925 MHz, 802.11 numbering: centre
+/// 5000 + 5 n MHz): DSRC's 172-184 and the 20 MHz pairs between them.
+pub const CHANNELS: (u8, u8) = (170, 184);
+
+/// The per-pair keys shared with the table: range, latency and jitter.
+fn check_delays(
+    prefix: &str,
+    range: Option<f64>,
+    latency: Option<f64>,
+    jitter: Option<f64>,
+) -> Result<(), ConfigError> {
+    if let Some(v) = range {
+        within(&format!("{prefix}range_m"), v, 0.0, MAX_RANGE_M)?;
+    }
+    if let Some(v) = latency {
+        within(&format!("{prefix}latency_ms"), v, 0.0, MAX_DELAY_MS)?;
+    }
+    if let Some(v) = jitter {
+        within(&format!("{prefix}jitter_ms"), v, 0.0, MAX_DELAY_MS)?;
+    }
+    Ok(())
+}
+
 fn check_gilbert(prefix: &str, g: &Gilbert) -> Result<(), ConfigError> {
     probability(&format!("{prefix}.p_good_bad"), g.p_good_bad)?;
     probability(&format!("{prefix}.p_bad_good"), g.p_bad_good)?;
@@ -320,9 +359,12 @@ impl LinkConfig {
 
     /// Checks every value, naming the first bad key.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        non_negative("range_m", self.range_m)?;
-        non_negative("latency_ms", self.latency_ms)?;
-        non_negative("jitter_ms", self.jitter_ms)?;
+        check_delays(
+            "",
+            Some(self.range_m),
+            Some(self.latency_ms),
+            Some(self.jitter_ms),
+        )?;
         probability("loss", self.loss)?;
         if let Some(g) = &self.gilbert {
             check_gilbert("gilbert", g)?;
@@ -343,29 +385,34 @@ impl LinkConfig {
             || "model pdr-table needs at least one [distance_m, pdr] point".into(),
         )?;
         check(
-            self.path_loss_exponent.is_finite() && self.path_loss_exponent > 0.0,
+            self.path_loss_exponent.is_finite()
+                && self.path_loss_exponent > 0.0
+                && self.path_loss_exponent <= 10.0,
             "path_loss_exponent",
-            || format!("{} must be > 0", self.path_loss_exponent),
+            || format!("{} must be > 0 and at most 10", self.path_loss_exponent),
         )?;
-        for (key, v) in [
-            ("tx_power_dbm", self.tx_power_dbm),
-            ("reference_loss_db", self.reference_loss_db),
-            ("sensitivity_dbm", self.sensitivity_dbm),
-        ] {
-            check(v.is_finite(), key, || format!("{v} must be finite"))?;
-        }
+        within(
+            "tx_power_dbm",
+            self.tx_power_dbm,
+            TX_POWER_DBM.0,
+            TX_POWER_DBM.1,
+        )?;
+        within("reference_loss_db", self.reference_loss_db, 0.0, 200.0)?;
+        within("sensitivity_dbm", self.sensitivity_dbm, -150.0, 0.0)?;
+        check(
+            (CHANNELS.0..=CHANNELS.1).contains(&self.channel),
+            "channel",
+            || {
+                format!(
+                    "{} is not a 5.9 GHz channel number ({}-{})",
+                    self.channel, CHANNELS.0, CHANNELS.1
+                )
+            },
+        )?;
         self.validate_channel()?;
         for (i, p) in self.pairs.iter().enumerate() {
             let prefix = format!("pairs[{i}]");
-            if let Some(v) = p.range_m {
-                non_negative(&format!("{prefix}.range_m"), v)?;
-            }
-            if let Some(v) = p.latency_ms {
-                non_negative(&format!("{prefix}.latency_ms"), v)?;
-            }
-            if let Some(v) = p.jitter_ms {
-                non_negative(&format!("{prefix}.jitter_ms"), v)?;
-            }
+            check_delays(&format!("{prefix}."), p.range_m, p.latency_ms, p.jitter_ms)?;
             if let Some(v) = p.loss {
                 probability(&format!("{prefix}.loss"), v)?;
             }
@@ -390,11 +437,6 @@ impl LinkConfig {
                 )
             },
         )?;
-        let within = |key: &str, v: f64, lo: f64, hi: f64| {
-            check(v.is_finite() && (lo..=hi).contains(&v), key, || {
-                format!("{v} must be finite and in [{lo}, {hi}]")
-            })
-        };
         within("noise_floor_dbm", self.noise_floor_dbm, -130.0, -60.0)?;
         if let Some(v) = self.capture_threshold_db {
             within("capture_threshold_db", v, -10.0, 40.0)?;

@@ -89,3 +89,40 @@ fn channel_keys_are_checked_naming_the_key() {
         s.link.validate().unwrap();
     }
 }
+
+/// The link budget and delay keys that used to pass however absurd (issue
+/// 28's audit: a latency of 1e15 ms, a jitter of 1e300, a transmit power of
+/// 1e300 dBm, channel 255) are refused by range, the key named; the bounds
+/// themselves are accepted.
+#[test]
+fn link_delays_powers_and_channel_are_bounded() {
+    for (set, key) in [
+        ("link.latency_ms=1e15", "link.latency_ms"),
+        ("link.jitter_ms=1e300", "link.jitter_ms"),
+        ("link.range_m=1e12", "link.range_m"),
+        ("link.tx_power_dbm=1e300", "link.tx_power_dbm"),
+        ("link.tx_power_dbm=-100", "link.tx_power_dbm"),
+        ("link.channel=255", "link.channel"),
+        ("link.channel=0", "link.channel"),
+        ("link.path_loss_exponent=50", "link.path_loss_exponent"),
+        ("link.reference_loss_db=-1", "link.reference_loss_db"),
+        ("link.sensitivity_dbm=10", "link.sensitivity_dbm"),
+        ("link.pairs=[{latency_ms=1e9}]", "link.pairs[0].latency_ms"),
+        ("link.pairs=[{jitter_ms=-1}]", "link.pairs[0].jitter_ms"),
+    ] {
+        let err = load(set).expect_err(set);
+        let text = format!("{:#}", anyhow::Error::from(err));
+        assert!(text.contains(key), "{set}: {text}");
+    }
+    for ok in [
+        "link.latency_ms=60000",
+        "link.jitter_ms=0",
+        "link.tx_power_dbm=33",
+        "link.channel=184",
+        "link.channel=170",
+        "link.range_m=1e6",
+    ] {
+        let s = load(ok).unwrap_or_else(|e| panic!("{ok}: {e}"));
+        s.link.validate().unwrap();
+    }
+}
