@@ -60,7 +60,7 @@ impl Default for DetectorParams {
             max_gap_m: 150.0,
             min_vehicles: 2,
             max_age_s: 1.0,
-            max_vehicles: crate::MAX_TRACKED_VEHICLES,
+            max_vehicles: crate::stats::MAX_TRACKED_VEHICLES,
             growth_window_s: 10.0,
             growth_min_span_s: 2.0,
         }

@@ -5,11 +5,11 @@
 use v2x_codec::ieee1609dot2;
 use v2x_codec::wsmp::{WsmRepr, WsmpOptions};
 use v2x_link::node::dbm_i8;
-use v2x_link::{Instant, Transmit, TxMeta};
+use v2x_link::{Instant, Transmit};
 use v2x_security::CertInfo;
 
 use crate::ifm::{self, IfmError, IfmRequest, Payload};
-use crate::SenderNode;
+use crate::node::SenderNode;
 
 impl SenderNode {
     /// Handles one Immediate Forward datagram: parses it
@@ -71,16 +71,7 @@ impl SenderNode {
     }
 
     fn forward_wsm(&mut self, now: Instant, request: &IfmRequest) -> Result<Transmit, IfmError> {
-        let mut position = self.geo(self.along_m);
-        position.alt_m = self.altitude_m;
-        let meta = TxMeta {
-            sender: self.id,
-            seq: self.seq.wrapping_add(1),
-            tx_time: now,
-            position,
-            tx_power_dbm: self.tx_power_dbm,
-            channel: request.channel,
-        };
+        let meta = self.tx_meta(now, self.seq.wrapping_add(1), request.channel);
         let header = WsmRepr {
             options: WsmpOptions {
                 channel: Some(request.channel),
