@@ -166,20 +166,32 @@ pub fn clusters(
     out
 }
 
+/// The mean speed of those of `vehicles` (position and speed) from
+/// `back_m` to `front_m`, both included (0 when none is): a queue's speed,
+/// of every vehicle in it, queued or not.
+pub fn mean_speed(
+    vehicles: impl IntoIterator<Item = (f64, f64)>,
+    back_m: f64,
+    front_m: f64,
+) -> f64 {
+    let inside: Vec<f64> = vehicles
+        .into_iter()
+        .filter(|&(along_m, _)| along_m >= back_m && along_m <= front_m)
+        .map(|(_, speed_mps)| speed_mps)
+        .collect();
+    inside.iter().sum::<f64>() / inside.len().max(1) as f64
+}
+
 /// The queue in `vehicles` by the rule of the module docs, without growth
 /// (0): the most downstream of the [`clusters`]. Also how a run's ground
 /// truth is found from all of SUMO's vehicles.
 pub fn find_queue(params: &DetectorParams, vehicles: &[Observation]) -> Option<DetectedQueue> {
-    let c = *clusters(params, vehicles.iter().map(|o| (o.along_m, o.speed_mps))).last()?;
-    let inside: Vec<f64> = vehicles
-        .iter()
-        .filter(|o| o.along_m >= c.back_m && o.along_m <= c.front_m)
-        .map(|o| o.speed_mps)
-        .collect();
+    let points = || vehicles.iter().map(|o| (o.along_m, o.speed_mps));
+    let c = *clusters(params, points()).last()?;
     Some(DetectedQueue {
         back_m: c.back_m,
         front_m: c.front_m,
-        speed_mps: inside.iter().sum::<f64>() / inside.len().max(1) as f64,
+        speed_mps: mean_speed(points(), c.back_m, c.front_m),
         growth_mps: 0.0,
         vehicles: c.vehicles,
     })

@@ -21,7 +21,7 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 
-use rsu_emulator::detect::{clusters, find_queue, DetectorParams, Observation};
+use rsu_emulator::detect::{clusters, find_queue, mean_speed, DetectorParams, Observation};
 use serde::Serialize;
 use v2x_traci::network::VEHICLE_SPACING_M;
 use v2x_traci::VehicleState;
@@ -350,27 +350,22 @@ impl TrafficMeter {
         id: &str,
         d_m: f64,
     ) -> Option<dsh::QueueTruth> {
-        let clusters = clusters(
-            &self.params,
+        let others = || {
             vehicles
                 .iter()
                 .filter(|v| v.id != id)
-                .map(|v| (v.along_m, v.speed_mps)),
-        );
+                .map(|v| (v.along_m, v.speed_mps))
+        };
+        let clusters = clusters(&self.params, others());
         let last = *clusters.last()?;
         let back = clusters
             .iter()
             .find(|c| c.front_m >= d_m)
             .map_or(last.back_m, |c| c.back_m);
-        let inside: Vec<f64> = vehicles
-            .iter()
-            .filter(|v| v.id != id && v.along_m >= back && v.along_m <= last.front_m)
-            .map(|v| v.speed_mps)
-            .collect();
         Some(dsh::QueueTruth {
             back_m: back - VEHICLE_SPACING_M,
             front_m: last.front_m,
-            speed_mps: inside.iter().sum::<f64>() / inside.len().max(1) as f64,
+            speed_mps: mean_speed(others(), back, last.front_m),
             growth_mps: 0.0,
         })
     }
