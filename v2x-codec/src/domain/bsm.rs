@@ -190,8 +190,7 @@ pub struct PartIIContent {
 impl Bsm {
     /// Converts to the wire type, checking every range.
     pub fn to_wire(&self) -> Result<wire::BasicSafetyMessage, ConversionError> {
-        self.to_wire_inner()
-            .map_err(|e| e.within("BasicSafetyMessage"))
+        in_message("BasicSafetyMessage", || self.to_wire_inner())
     }
 
     fn to_wire_inner(&self) -> Result<wire::BasicSafetyMessage, ConversionError> {

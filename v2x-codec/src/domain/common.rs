@@ -350,6 +350,47 @@ pub(crate) fn year_time_from_wire(
     Ok(ms as f64 / 1000.0)
 }
 
+/// `convert`'s result, an error's field path put under `message` (its
+/// ASN.1 type name): every message's public conversion.
+pub(crate) fn in_message<T>(
+    message: &str,
+    convert: impl FnOnce() -> Result<T, ConversionError>,
+) -> Result<T, ConversionError> {
+    convert().map_err(|e| e.within(message))
+}
+
+/// Each of `items` by `convert`, in order, an error's field path put under
+/// `field[i]` (`i` the item's index).
+pub(crate) fn each<T, U>(
+    field: &str,
+    items: &[T],
+    convert: impl Fn(&T) -> Result<U, ConversionError>,
+) -> Result<Vec<U>, ConversionError> {
+    items
+        .iter()
+        .enumerate()
+        .map(|(i, item)| convert(item).map_err(|e| e.within(&format!("{field}[{i}]"))))
+        .collect()
+}
+
+/// Checks that `field`'s `len` `what` (entries, characters…) are
+/// `min..=max`, as many as its wire type can hold.
+pub(crate) fn count_in(
+    field: &str,
+    what: &str,
+    len: usize,
+    min: usize,
+    max: usize,
+) -> Result<(), ConversionError> {
+    if !(min..=max).contains(&len) {
+        return Err(ConversionError::new(
+            field,
+            format!("{len} {what}, {min}..={max} are encodable"),
+        ));
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

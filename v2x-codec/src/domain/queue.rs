@@ -110,6 +110,22 @@ impl ReportHeader {
     }
 }
 
+/// The [`ReportHeader`] of `$m`, a wire QueueWarning or SpeedHarmonization
+/// (both begin with the same seven fields).
+macro_rules! header_from_wire {
+    ($m:expr) => {
+        ReportHeader::from_wire(
+            &$m.msg_cnt,
+            &$m.id,
+            &$m.time_stamp,
+            &$m.sec_mark,
+            $m.sender_kind,
+            &$m.sender_position,
+            &$m.validity,
+        )
+    };
+}
+
 /// The project's QueueWarning (messageId 248), after INFLO Q-WARN.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct QueueWarning {
@@ -138,16 +154,6 @@ pub struct Queue {
     /// Confidence in the report, percent.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub confidence_pct: Option<u8>,
-}
-
-fn seq_len(field: &str, len: usize, max: usize) -> Result<(), ConversionError> {
-    if len == 0 || len > max {
-        return Err(ConversionError::new(
-            field,
-            format!("{len} entries, 1..={max} are encodable"),
-        ));
-    }
-    Ok(())
 }
 
 fn speed_to_wire(field: &str, v: f64) -> Result<wire::Speed, ConversionError> {
@@ -199,46 +205,25 @@ impl Queue {
 impl QueueWarning {
     /// Converts to the wire type, checking every range.
     pub fn to_wire(&self) -> Result<wire::QueueWarning, ConversionError> {
-        self.to_wire_inner().map_err(|e| e.within("QueueWarning"))
-    }
-
-    fn to_wire_inner(&self) -> Result<wire::QueueWarning, ConversionError> {
-        let (msg_cnt, id, minute, sec_mark, kind, position, validity) = self.header.to_wire()?;
-        seq_len("queues", self.queues.len(), 8)?;
-        let queues = self
-            .queues
-            .iter()
-            .enumerate()
-            .map(|(i, q)| q.to_wire().map_err(|e| e.within(&format!("queues[{i}]"))))
-            .collect::<Result<Vec<_>, _>>()?;
-        Ok(wire::QueueWarning::new(
-            msg_cnt, id, minute, sec_mark, kind, position, validity, queues,
-        ))
+        in_message("QueueWarning", || {
+            let (msg_cnt, id, minute, sec_mark, kind, position, validity) =
+                self.header.to_wire()?;
+            count_in("queues", "entries", self.queues.len(), 1, 8)?;
+            let queues = each("queues", &self.queues, Queue::to_wire)?;
+            Ok(wire::QueueWarning::new(
+                msg_cnt, id, minute, sec_mark, kind, position, validity, queues,
+            ))
+        })
     }
 
     /// Converts from the wire type; fails on values with no domain meaning
     /// (an unavailable position, time or queue speed), naming the field.
     pub fn from_wire(m: &wire::QueueWarning) -> Result<Self, ConversionError> {
-        Self::from_wire_inner(m).map_err(|e| e.within("QueueWarning"))
-    }
-
-    fn from_wire_inner(m: &wire::QueueWarning) -> Result<Self, ConversionError> {
-        Ok(QueueWarning {
-            header: ReportHeader::from_wire(
-                &m.msg_cnt,
-                &m.id,
-                &m.time_stamp,
-                &m.sec_mark,
-                m.sender_kind,
-                &m.sender_position,
-                &m.validity,
-            )?,
-            queues: m
-                .queues
-                .iter()
-                .enumerate()
-                .map(|(i, q)| Queue::from_wire(q).map_err(|e| e.within(&format!("queues[{i}]"))))
-                .collect::<Result<_, _>>()?,
+        in_message("QueueWarning", || {
+            Ok(QueueWarning {
+                header: header_from_wire!(m)?,
+                queues: each("queues", &m.queues, Queue::from_wire)?,
+            })
         })
     }
 }
@@ -323,48 +308,24 @@ impl AdvisoryZone {
 impl SpeedHarmonization {
     /// Converts to the wire type, checking every range.
     pub fn to_wire(&self) -> Result<wire::SpeedHarmonization, ConversionError> {
-        self.to_wire_inner()
-            .map_err(|e| e.within("SpeedHarmonization"))
-    }
-
-    fn to_wire_inner(&self) -> Result<wire::SpeedHarmonization, ConversionError> {
-        let (msg_cnt, id, minute, sec_mark, kind, position, validity) = self.header.to_wire()?;
-        seq_len("zones", self.zones.len(), 16)?;
-        let zones = self
-            .zones
-            .iter()
-            .enumerate()
-            .map(|(i, z)| z.to_wire().map_err(|e| e.within(&format!("zones[{i}]"))))
-            .collect::<Result<Vec<_>, _>>()?;
-        Ok(wire::SpeedHarmonization::new(
-            msg_cnt, id, minute, sec_mark, kind, position, validity, zones,
-        ))
+        in_message("SpeedHarmonization", || {
+            let (msg_cnt, id, minute, sec_mark, kind, position, validity) =
+                self.header.to_wire()?;
+            count_in("zones", "entries", self.zones.len(), 1, 16)?;
+            let zones = each("zones", &self.zones, AdvisoryZone::to_wire)?;
+            Ok(wire::SpeedHarmonization::new(
+                msg_cnt, id, minute, sec_mark, kind, position, validity, zones,
+            ))
+        })
     }
 
     /// Converts from the wire type; fails on values with no domain meaning.
     pub fn from_wire(m: &wire::SpeedHarmonization) -> Result<Self, ConversionError> {
-        Self::from_wire_inner(m).map_err(|e| e.within("SpeedHarmonization"))
-    }
-
-    fn from_wire_inner(m: &wire::SpeedHarmonization) -> Result<Self, ConversionError> {
-        Ok(SpeedHarmonization {
-            header: ReportHeader::from_wire(
-                &m.msg_cnt,
-                &m.id,
-                &m.time_stamp,
-                &m.sec_mark,
-                m.sender_kind,
-                &m.sender_position,
-                &m.validity,
-            )?,
-            zones: m
-                .zones
-                .iter()
-                .enumerate()
-                .map(|(i, z)| {
-                    AdvisoryZone::from_wire(z).map_err(|e| e.within(&format!("zones[{i}]")))
-                })
-                .collect::<Result<_, _>>()?,
+        in_message("SpeedHarmonization", || {
+            Ok(SpeedHarmonization {
+                header: header_from_wire!(m)?,
+                zones: each("zones", &m.zones, AdvisoryZone::from_wire)?,
+            })
         })
     }
 }

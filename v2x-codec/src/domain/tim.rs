@@ -189,12 +189,7 @@ impl Content {
             ContentKind::Advisory => (100, 500),
             _ => (16, 16),
         };
-        if self.items.is_empty() || self.items.len() > max_items {
-            return Err(ConversionError::new(
-                "items",
-                format!("{} items, 1..={max_items} are encodable", self.items.len()),
-            ));
-        }
+        count_in("items", "items", self.items.len(), 1, max_items)?;
         if self.kind == ContentKind::Advisory {
             let items = self
                 .items
@@ -321,22 +316,12 @@ impl MsgId {
 
 impl TravelerDataFrame {
     fn to_wire(&self) -> Result<wire::TravelerDataFrame, ConversionError> {
-        if self.regions.is_empty() || self.regions.len() > 16 {
-            return Err(ConversionError::new(
-                "regions",
-                format!("{} regions, 1..=16 are encodable", self.regions.len()),
-            ));
-        }
+        count_in("regions", "regions", self.regions.len(), 1, 16)?;
         let duration = match self.duration_s {
             None => INDEFINITE_MIN,
             Some(d) => to_units("duration_s", d, MINUTE, 0, 31_999)? as u16,
         };
-        let regions = self
-            .regions
-            .iter()
-            .enumerate()
-            .map(|(i, r)| r.to_wire().map_err(|e| e.within(&format!("regions[{i}]"))))
-            .collect::<Result<Vec<_>, _>>()?;
+        let regions = each("regions", &self.regions, |r| r.to_wire())?;
         Ok(wire::TravelerDataFrame::new(
             ssp("not_used", self.not_used)?,
             match self.frame_type {
@@ -392,26 +377,12 @@ impl TravelerDataFrame {
 impl TravelerInformation {
     /// Converts to the wire type, checking every range.
     pub fn to_wire(&self) -> Result<wire::TravelerInformation, ConversionError> {
-        self.to_wire_inner()
-            .map_err(|e| e.within("TravelerInformation"))
+        in_message("TravelerInformation", || self.to_wire_inner())
     }
 
     fn to_wire_inner(&self) -> Result<wire::TravelerInformation, ConversionError> {
-        if self.data_frames.is_empty() || self.data_frames.len() > 8 {
-            return Err(ConversionError::new(
-                "data_frames",
-                format!("{} frames, 1..=8 are encodable", self.data_frames.len()),
-            ));
-        }
-        let frames = self
-            .data_frames
-            .iter()
-            .enumerate()
-            .map(|(i, f)| {
-                f.to_wire()
-                    .map_err(|e| e.within(&format!("data_frames[{i}]")))
-            })
-            .collect::<Result<Vec<_>, _>>()?;
+        count_in("data_frames", "frames", self.data_frames.len(), 1, 8)?;
+        let frames = each("data_frames", &self.data_frames, |f| f.to_wire())?;
         Ok(wire::TravelerInformation::new(
             int_in("msg_cnt", self.msg_cnt.into(), 0, 127).map(wire::MsgCount)?,
             self.time_stamp_s

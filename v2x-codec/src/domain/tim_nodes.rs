@@ -287,13 +287,7 @@ fn ll_attributes_from_wire(a: &wire::NodeAttributeSetLL) -> NodeAttributes {
 }
 
 fn check_nodes(nodes: &[Node]) -> Result<(), ConversionError> {
-    if !(2..=63).contains(&nodes.len()) {
-        return Err(ConversionError::new(
-            "nodes",
-            format!("{} nodes, 2..=63 are encodable", nodes.len()),
-        ));
-    }
-    Ok(())
+    count_in("nodes", "nodes", nodes.len(), 2, 63)
 }
 
 impl NodeList {

@@ -187,12 +187,7 @@ pub enum PathDescription {
 }
 
 fn ia5(field: &str, s: &str, max: usize) -> Result<rasn::types::Ia5String, ConversionError> {
-    if s.is_empty() || s.len() > max {
-        return Err(ConversionError::new(
-            field,
-            format!("{} characters, 1..={max} are encodable", s.len()),
-        ));
-    }
+    count_in(field, "characters", s.len(), 1, max)?;
     rasn::types::Ia5String::from_iso646_bytes(s.as_bytes())
         .map_err(|e| ConversionError::new(field, format!("not IA5 (ASCII) text: {e}")))
 }
