@@ -345,7 +345,7 @@ pub fn decode_stream_with(
                 .map_err(|e| LineError::new("input", format!("pcap: {e}")))
                 .and_then(|p| {
                     let time_s = p.timestamp.as_secs_f64();
-                    let wsm = v2x_link::pcap::wsm_from_radiotap(&p.data)
+                    let wsm = v2x_io::pcap::wsm_from_radiotap(&p.data)
                         .map_err(|e| LineError::new("capture", e.to_string()))?;
                     let mut value = decode_bytes(wsm, InputKind::Wsm, format, dot2)?;
                     if let Some(obj) = value.as_object_mut() {

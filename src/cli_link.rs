@@ -2,7 +2,7 @@
 //!
 //! `v2x link characterize` sends frames from one transmitter to one receiver
 //! at each of a set of distances through the scenario's radio model (the
-//! same `v2x_link::RadioModel` the emulators use) and reports, per distance,
+//! same `v2x_radio::RadioModel` the emulators use) and reports, per distance,
 //! the delivery ratio, the longest run of consecutive losses and latency
 //! percentiles.
 
@@ -13,10 +13,11 @@ use std::process::ExitCode;
 use anyhow::{bail, Context};
 use clap::{Args, Subcommand};
 use serde::Serialize;
-use v2x_link::config::LinkModel;
-use v2x_link::counts::percentile;
-use v2x_link::{GeoPos, Instant, LinkConfig, NodeId, RadioModel, TxMeta};
-use v2x_link::{LinkDrop, LinkDrops};
+use v2x_radio::config::LinkModel;
+use v2x_node::counts::percentile;
+use v2x_node::{GeoPos, Instant, NodeId, TxMeta};
+use v2x_radio::{LinkConfig, RadioModel};
+use v2x_radio::{LinkDrop, LinkDrops};
 
 use crate::scenario::{apply_set, Scenario};
 
@@ -79,7 +80,7 @@ pub struct CharacterizeArgs {
     #[arg(long, default_value_t = 0)]
     pub contenders: u32,
     /// Radius (m) of the contenders' disc; default: where a lone frame stops being
-    /// decodable on average (`v2x_link::channel::decode_range_m`, 823 m by default).
+    /// decodable on average (`v2x_radio::dot11p::decode_range_m`, 823 m by default).
     #[arg(long)]
     pub contender_radius_m: Option<f64>,
     /// `link.model = "channel"`: WSM length (octets) of every frame, which sets its
@@ -193,7 +194,8 @@ pub fn characterize_channel(
     c: Contention,
 ) -> anyhow::Result<Vec<DistanceStats>> {
     use rand::{Rng, SeedableRng};
-    use v2x_link::{Medium, Transmit};
+    use v2x_node::Transmit;
+    use v2x_radio::Medium;
     if link.model != LinkModel::Channel {
         bail!(
             "--contenders needs link.model = \"channel\" (the other models have no shared channel)"
@@ -367,11 +369,11 @@ pub fn characterize(
                 channel: link.channel,
             };
             match model.deliver(meta.tx_time, &meta, &rx_pos) {
-                v2x_link::Delivery::Deliver { at, .. } => {
+                v2x_radio::Delivery::Deliver { at, .. } => {
                     latencies.push(at.micros().saturating_sub(meta.tx_time.micros()) as f64 / 1e3);
                     run = 0;
                 }
-                v2x_link::Delivery::Drop(reason) => {
+                v2x_radio::Delivery::Drop(reason) => {
                     drops.add(LinkDrop::Model(reason));
                     run += 1;
                     longest = longest.max(run);
@@ -471,7 +473,7 @@ fn print_table(
             args.contenders,
             contention(link, args).radius_m,
             args.octets,
-            v2x_link::channel::airtime_us(args.octets, link.data_rate_mbps).unwrap_or(0),
+            v2x_radio::dot11p::airtime_us(args.octets, link.data_rate_mbps).unwrap_or(0),
         )?;
     }
     write!(
@@ -522,7 +524,7 @@ fn contention(link: &LinkConfig, args: &CharacterizeArgs) -> Contention {
         contenders: args.contenders,
         radius_m: args
             .contender_radius_m
-            .unwrap_or_else(|| v2x_link::channel::decode_range_m(link)),
+            .unwrap_or_else(|| v2x_radio::dot11p::decode_range_m(link)),
         octets: args.octets,
     }
 }
@@ -574,7 +576,7 @@ mod tests {
     #[test]
     fn longest_burst_counts_consecutive_losses() {
         let link = LinkConfig {
-            outages: vec![v2x_link::config::Outage {
+            outages: vec![v2x_radio::config::Outage {
                 start_s: 1.0,
                 end_s: 1.5,
             }],

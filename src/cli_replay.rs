@@ -3,7 +3,7 @@
 //! write them) with their original spacing, scaled by `--speed`.
 //!
 //! - `--to SINK` (the `--forward` syntax of the emulators,
-//!   [`v2x_link::forward::SinkSpec`]): each frame in the sink's form, if its
+//!   [`v2x_io::forward::SinkSpec`]): each frame in the sink's form, if its
 //!   filter takes it, to the ODE, V2X Hub or any UDP receiver;
 //! - `--to multicast`: each frame as one of our link frames on the
 //!   emulation's multicast group (`--group`, `--port`, `--iface`), sender
@@ -27,9 +27,10 @@ use anyhow::{bail, Context};
 use clap::Args;
 use pcap_file::pcap::PcapReader;
 use pcap_file::DataLink;
-use v2x_link::forward::{wsm_parts, Sink, SinkSpec, SinkStats};
-use v2x_link::transport::{TransportConfig, DEFAULT_GROUP, DEFAULT_PORT};
-use v2x_link::{GeoPos, LinkFrameRepr, NodeId, TxMeta};
+use v2x_io::forward::{wsm_parts, Sink, SinkSpec, SinkStats};
+use v2x_io::transport::{TransportConfig, DEFAULT_GROUP, DEFAULT_PORT};
+use v2x_node::{GeoPos, NodeId, TxMeta};
+use v2x_radio::LinkFrameRepr;
 
 /// Where replayed frames go.
 #[derive(Debug, Clone)]
@@ -41,7 +42,7 @@ pub enum Target {
 }
 
 impl std::str::FromStr for Target {
-    type Err = v2x_link::forward::SinkSpecError;
+    type Err = v2x_io::forward::SinkSpecError;
 
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         if s == "multicast" {
@@ -113,7 +114,7 @@ fn read_capture(path: &std::path::Path) -> anyhow::Result<(Vec<Frame>, u64)> {
     while let Some(packet) = reader.next_packet() {
         let packet = packet.with_context(|| format!("{}: truncated", path.display()))?;
         let data = &packet.data;
-        let Ok(wsm) = v2x_link::pcap::wsm_from_radiotap(data) else {
+        let Ok(wsm) = v2x_io::pcap::wsm_from_radiotap(data) else {
             skipped += 1;
             continue;
         };
@@ -190,7 +191,7 @@ struct Report {
 /// sleep preempts; 1 ms of spin made the p99 lateness 2.4-3.9 ms where
 /// 200 µs gave 0.3-2.4 ms with both cores busy.)
 fn wait_until(at: Instant) {
-    v2x_link::transport::delivery::sleep_until(at, Duration::from_micros(200));
+    v2x_io::transport::delivery::sleep_until(at, Duration::from_micros(200));
 }
 
 /// Runs `v2x replay`.
@@ -228,7 +229,7 @@ pub fn replay_cmd(args: ReplayArgs) -> anyhow::Result<ExitCode> {
                     iface: args.iface,
                     ..TransportConfig::default()
                 };
-                let (socket, dest) = v2x_link::transport::group_sender(&config)
+                let (socket, dest) = v2x_io::transport::group_sender(&config)
                     .with_context(|| format!("--to multicast ({}:{})", args.group, args.port))?;
                 multicast = Some((socket, dest, position));
             }
@@ -271,7 +272,7 @@ pub fn replay_cmd(args: ReplayArgs) -> anyhow::Result<ExitCode> {
             let meta = TxMeta {
                 sender,
                 seq: *seq,
-                tx_time: v2x_link::transport::unix_now(),
+                tx_time: v2x_io::transport::unix_now(),
                 position: *position,
                 tx_power_dbm: args.tx_power_dbm,
                 channel,
@@ -291,7 +292,7 @@ pub fn replay_cmd(args: ReplayArgs) -> anyhow::Result<ExitCode> {
     let mut sorted = late.clone();
     sorted.sort_unstable();
     let pct = |p: f64| {
-        v2x_link::counts::percentile_rank(sorted.len() as u64, p)
+        v2x_node::counts::percentile_rank(sorted.len() as u64, p)
             .and_then(|r| sorted.get(r as usize).copied())
             .unwrap_or(0)
     };

@@ -23,7 +23,7 @@ use dsh::{Phase, Sample};
 use obu_agent::MessageStats;
 use rsu_emulator::{ClockStep, SenderNode};
 use serde_json::Value;
-use v2x_link::{Instant, Node, NodeId};
+use v2x_node::{Instant, Node, NodeId};
 use v2x_scenario::Scenario;
 
 fn quick(sets: &[&str]) -> Scenario {

@@ -123,7 +123,7 @@ fn run(dir: &Path, forward: bool) -> (PerSink, PerSink, String) {
 
 /// The WSMs `node` (MAC `02:00:` + id) received, in its capture's order.
 fn received(pcap: &Path, id: u32) -> Vec<Vec<u8>> {
-    let own = v2x_link::pcap::node_mac(v2x_link::NodeId(id));
+    let own = v2x_io::pcap::node_mac(v2x_node::NodeId(id));
     pcap_wsms(pcap)
         .into_iter()
         .filter(|(_, source, _)| *source != own)
@@ -151,7 +151,7 @@ fn check_node(
     sinks: &Value,
     logs: &str,
 ) {
-    use v2x_link::forward::{wsm_parts, Form};
+    use v2x_io::forward::{wsm_parts, Form};
     let sinks = sinks
         .as_array()
         .unwrap_or_else(|| panic!("{what}: no forward stats\n{logs}"));

@@ -10,7 +10,7 @@ use v2x_codec::domain::{Position, Queue, QueueWarning, ReportHeader, SenderKind}
 use v2x_codec::ieee1609dot2::wrap_wsm;
 use v2x_codec::wsmp::{WsmRepr, WsmpOptions};
 use v2x_codec::Message;
-use v2x_link::pcap::{RadioMeta, WsmPcapWriter};
+use v2x_io::pcap::{RadioMeta, WsmPcapWriter};
 
 fn vectors() -> Vec<Vec<u8>> {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/vectors/bsm_hex.txt");

@@ -584,8 +584,8 @@ fn made_up_sender_ids_keep_the_state_bounded() {
 mod inproc {
     use super::*;
     use rsu_emulator::SenderNode;
-    use v2x_link::frame::{LinkFrame, LinkFrameRepr, HEADER_LEN, MAX_DATAGRAM};
-    use v2x_link::{GeoPos, Instant, Node, NodeId, RxInfo, TxMeta};
+    use v2x_radio::frame::{LinkFrame, LinkFrameRepr, HEADER_LEN, MAX_DATAGRAM};
+    use v2x_node::{GeoPos, Instant, Node, NodeId, RxInfo, TxMeta};
     use v2x_scenario::Scenario;
 
     fn quick() -> Scenario {
@@ -665,7 +665,7 @@ mod inproc {
                 }
             }
             if let Ok(f) = LinkFrame::new_checked(&input[..]) {
-                if let Err(reason) = v2x_link::wsm::parse_wsm(f.payload()) {
+                if let Err(reason) = v2x_node::wsm::parse_wsm(f.payload()) {
                     assert!(!reason.name().is_empty());
                 }
             }

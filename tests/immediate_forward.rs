@@ -77,7 +77,7 @@ fn captured_wsms(pcap: &Path) -> Vec<Vec<u8>> {
     while let Some(packet) = reader.next_packet() {
         let packet = packet.unwrap();
         out.push(
-            v2x_link::pcap::wsm_from_radiotap(&packet.data)
+            v2x_io::pcap::wsm_from_radiotap(&packet.data)
                 .unwrap()
                 .to_vec(),
         );

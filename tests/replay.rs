@@ -206,7 +206,7 @@ fn replay_to_multicast_emits_our_link_frames() {
             let n = socket
                 .recv(&mut buf)
                 .unwrap_or_else(|e| panic!("frame {i}: {e}"));
-            let frame = v2x_link::LinkFrame::new_checked(&buf[..n]).expect("a link frame");
+            let frame = v2x_radio::LinkFrame::new_checked(&buf[..n]).expect("a link frame");
             assert_eq!(frame.payload(), &wsm[..], "frame {i}");
             let id = u32::from_be_bytes([mac[2], mac[3], mac[4], mac[5]]);
             assert_eq!(frame.sender().0, id, "frame {i}: sender from the MAC");

@@ -11,7 +11,7 @@ use dsh::Profile;
 use obu_agent::{ObuNode, ObuParams, EGO_ID};
 use serde_json::Value;
 use v2x_codec::Message;
-use v2x_link::{GeoPos, Instant, Node, NodeId, RxInfo, TxMeta};
+use v2x_node::{GeoPos, Instant, Node, NodeId, RxInfo, TxMeta};
 use v2x_scenario::Scenario;
 use v2x_sim::run_profile;
 
@@ -120,7 +120,7 @@ fn a_real_tim_is_not_a_queue_advisory() {
             tx_power_dbm: 20.0,
             channel: 172,
         };
-        let wsm = v2x_link::wsm::build_wsm(&meta, v2x_codec::PSID_TIM, &message).unwrap();
+        let wsm = v2x_node::wsm::build_wsm(&meta, v2x_codec::PSID_TIM, &message).unwrap();
         obu.handle_receive(epoch, &RxInfo::new(&meta, epoch, None), &wsm);
         n += 1;
     }

@@ -2,14 +2,14 @@
 //! `obu-agent`): the flags every emulator process shares (DESIGN.md section
 //! 6: scenario, overrides, multicast group, interface, port, capture, time
 //! scale and the common epoch), logging, the tokio runtime and signal
-//! handling around [`v2x_link::driver::drive`], peak RSS, and the runtime
+//! handling around [`v2x_io::driver::drive`], peak RSS, and the runtime
 //! section of their reports.
 
 use std::net::Ipv4Addr;
 use std::path::PathBuf;
 
-use v2x_link::transport::{Clock, TransportConfig, DEFAULT_GROUP, DEFAULT_PORT};
-use v2x_link::Instant;
+use v2x_io::transport::{Clock, TransportConfig, DEFAULT_GROUP, DEFAULT_PORT};
+use v2x_node::Instant;
 
 use v2x_scenario::Scenario;
 
@@ -55,7 +55,7 @@ pub struct CommonArgs {
     /// optionally `:HOST` or `:HOST:PORT` (default 127.0.0.1 and the
     /// receiver's port: 46800, 47900, 44990, 26789).
     #[arg(long = "forward", value_name = "SINK")]
-    pub forward: Vec<v2x_link::forward::SinkSpec>,
+    pub forward: Vec<v2x_io::forward::SinkSpec>,
 }
 
 impl CommonArgs {
@@ -66,7 +66,7 @@ impl CommonArgs {
     pub fn load(&self) -> anyhow::Result<Scenario> {
         let scenario = Scenario::load(&self.scenario, &self.set)?;
         if scenario.link.model == v2x_scenario::LinkModel::Ideal {
-            anyhow::bail!("link.model: {}", v2x_link::model::IDEAL_HAS_NO_RADIO);
+            anyhow::bail!("link.model: {}", v2x_radio::model::IDEAL_HAS_NO_RADIO);
         }
         if scenario.sumo_extent().is_some() {
             anyhow::bail!(
@@ -113,7 +113,7 @@ impl CommonArgs {
                 self.time_scale
             );
         }
-        let now = v2x_link::transport::unix_now();
+        let now = v2x_io::transport::unix_now();
         let start = match self.start_at {
             Some(ms) => {
                 let start = Instant::from_millis(ms.min(u64::MAX / 1000));
@@ -200,7 +200,7 @@ pub fn peak_rss_kib() -> Option<u64> {
 }
 
 /// A capture file for `--pcap`, if one was asked for.
-pub type PcapFile = v2x_link::pcap::WsmPcapWriter<std::io::BufWriter<std::fs::File>>;
+pub type PcapFile = v2x_io::pcap::WsmPcapWriter<std::io::BufWriter<std::fs::File>>;
 
 impl CommonArgs {
     /// Opens the `--pcap` capture, if given.
@@ -211,7 +211,7 @@ impl CommonArgs {
         };
         let file = std::fs::File::create(path)
             .with_context(|| format!("cannot create {}", path.display()))?;
-        Ok(Some(v2x_link::pcap::WsmPcapWriter::new(
+        Ok(Some(v2x_io::pcap::WsmPcapWriter::new(
             std::io::BufWriter::new(file),
         )?))
     }
@@ -219,38 +219,38 @@ impl CommonArgs {
     /// Runs `node` on UDP multicast with these flags until `done(node)` or
     /// SIGINT/SIGTERM, on a single-threaded tokio runtime: the whole of an
     /// emulator process but its outputs.
-    pub fn run_node<N: v2x_link::Node>(
+    pub fn run_node<N: v2x_node::Node>(
         &self,
         node: &mut N,
         scenario: &Scenario,
         clock: Clock,
         done: impl FnMut(&N) -> bool,
-    ) -> anyhow::Result<v2x_link::driver::DriveReport> {
+    ) -> anyhow::Result<v2x_io::driver::DriveReport> {
         self.run_node_with_input(node, scenario, clock, None, done)
     }
 
     /// As [`Self::run_node`], with a second input of datagrams for the node
-    /// ([`v2x_link::driver::ExtraInput`]: `rsu-emulator --ifm-listen`).
-    pub fn run_node_with_input<N: v2x_link::Node>(
+    /// ([`v2x_io::driver::ExtraInput`]: `rsu-emulator --ifm-listen`).
+    pub fn run_node_with_input<N: v2x_node::Node>(
         &self,
         node: &mut N,
         scenario: &Scenario,
         clock: Clock,
-        extra: Option<v2x_link::driver::ExtraInput<'_, N>>,
+        extra: Option<v2x_io::driver::ExtraInput<'_, N>>,
         done: impl FnMut(&N) -> bool,
-    ) -> anyhow::Result<v2x_link::driver::DriveReport> {
-        let config = v2x_link::driver::DriveConfig {
+    ) -> anyhow::Result<v2x_io::driver::DriveReport> {
+        let config = v2x_io::driver::DriveConfig {
             transport: self.transport(scenario),
             link: scenario.link.clone(),
             seed: scenario.run.seed,
             clock,
             pcap: self.pcap_writer()?,
-            forward: v2x_link::forward::Forwarder::open(&self.forward)?,
+            forward: v2x_io::forward::Forwarder::open(&self.forward)?,
         };
         let runtime = tokio::runtime::Builder::new_current_thread()
             .enable_all()
             .build()?;
-        Ok(runtime.block_on(v2x_link::driver::drive_with_input(
+        Ok(runtime.block_on(v2x_io::driver::drive_with_input(
             node,
             config,
             extra,
@@ -262,7 +262,7 @@ impl CommonArgs {
 
 /// `metrics.json`'s `runtime` section of a process run.
 pub fn runtime_report(
-    report: &v2x_link::driver::DriveReport,
+    report: &v2x_io::driver::DriveReport,
     time_scale: f64,
 ) -> v2x_sim::RuntimeReport {
     let ms = |p: f64| report.ticks.percentile_us(p).map(|us| us as f64 / 1000.0);
@@ -339,7 +339,7 @@ pub struct SenderFile<'a> {
     /// Own frames ignored.
     pub link_own: u64,
     /// Drops by reason.
-    pub link_dropped: &'a v2x_link::LinkDrops,
+    pub link_dropped: &'a v2x_radio::LinkDrops,
     /// Frames captured.
     pub pcap_frames: u64,
     /// Timer lateness p99 (wall ms).
@@ -350,16 +350,16 @@ pub struct SenderFile<'a> {
     pub peak_rss_kib: Option<u64>,
     /// Each `--forward` sink's counters.
     #[serde(skip_serializing_if = "<[_]>::is_empty")]
-    pub forward: &'a [v2x_link::forward::SinkStats],
+    pub forward: &'a [v2x_io::forward::SinkStats],
 }
 
 impl<'a> SenderFile<'a> {
     /// The file of `node` after a run that `report` describes.
     pub fn new(
         node: &'a rsu_emulator::SenderNode,
-        report: &'a v2x_link::driver::DriveReport,
+        report: &'a v2x_io::driver::DriveReport,
     ) -> Self {
-        use v2x_link::Node;
+        use v2x_node::Node;
         let t = &report.transport;
         SenderFile {
             id: node.id().0,
@@ -414,7 +414,7 @@ pub fn checkpoint_interval(last_cost: std::time::Duration) -> std::time::Duratio
 
 /// The `--forward` sinks' counters as one line for a summary: empty
 /// without sinks, else `; forward <sink> sent=.. failed=.. ...`.
-pub fn forward_summary(report: &v2x_link::driver::DriveReport) -> String {
+pub fn forward_summary(report: &v2x_io::driver::DriveReport) -> String {
     if report.forward.is_empty() {
         return String::new();
     }

@@ -4,8 +4,8 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use v2x_link::frame::{LinkFrame, LinkFrameRepr, HEADER_LEN};
-use v2x_link::wsm;
+use v2x_radio::frame::{LinkFrame, LinkFrameRepr, HEADER_LEN};
+use v2x_node::wsm;
 
 fuzz_target!(|data: &[u8]| {
     if let Ok(frame) = LinkFrame::new_checked(data) {

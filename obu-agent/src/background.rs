@@ -1,5 +1,5 @@
 //! Background traffic: a constant-speed car that broadcasts BSMs and counts
-//! what it hears, as a sans-IO node ([`v2x_link::Node`]). The scenario's
+//! what it hears, as a sans-IO node ([`v2x_node::Node`]). The scenario's
 //! `[traffic]` table places a platoon of them on the road for load and scale
 //! runs (`scenarios/scale.toml`). They decode every datagram they receive, as
 //! a real OBU would, but validate nothing beyond decoding, and run no DSH
@@ -16,9 +16,9 @@ use std::time::Duration;
 
 use v2x_codec::domain::QueueWarning;
 use v2x_codec::Message;
-use v2x_link::security::{NodeSecurity, Outbound};
-use v2x_link::wsm::{self, DropCounts};
-use v2x_link::{GeoPos, Instant, Node, NodeId, RxInfo, Transmit, TxMeta};
+use v2x_node::security::{NodeSecurity, Outbound};
+use v2x_node::wsm::{self, DropCounts};
+use v2x_node::{GeoPos, Instant, Node, NodeId, RxInfo, Transmit, TxMeta};
 use v2x_scenario::{CongestionAlgorithm, Road, Scenario, Traffic};
 
 use rand::{Rng, SeedableRng};

@@ -5,7 +5,7 @@ use v2x_codec::domain::{
     TransmissionState, VehicleSize, WheelBrakes,
 };
 use v2x_codec::Message;
-use v2x_link::{GeoPos, Instant, NodeId};
+use v2x_node::{GeoPos, Instant, NodeId};
 use v2x_scenario::Road;
 
 /// BSM rate: 10 Hz (SAE J2945/1).

@@ -27,7 +27,7 @@
 use std::collections::HashMap;
 use std::time::Duration;
 
-use v2x_link::{GeoPos, Instant, NodeId};
+use v2x_node::{GeoPos, Instant, NodeId};
 
 /// The algorithm's parameters (module docs for their names in J2945/1).
 #[derive(Debug, Clone, Copy, PartialEq)]

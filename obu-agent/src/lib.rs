@@ -1,8 +1,8 @@
-//! The ego vehicle's OBU agent as a sans-IO node ([`v2x_link::Node`]), and
+//! The ego vehicle's OBU agent as a sans-IO node ([`v2x_node::Node`]), and
 //! the background cars of load scenarios.
 //!
 //! The agent receives WSMs, refuses with a typed
-//! [`v2x_link::wsm::DropReason`] what is malformed, stale (older than its
+//! [`v2x_node::wsm::DropReason`] what is malformed, stale (older than its
 //! validity), implausible (back of queue downstream of the front, a queue
 //! faster than the speed limit, positions off the road, a sender tens of km
 //! away, a timestamp in the future, a report that contradicts what its

@@ -6,9 +6,9 @@ use std::time::Duration;
 
 use dsh::{EgoLoop, Profile, QueueTruth, Sample, SimConfig};
 use v2x_codec::Message;
-use v2x_link::security::{Inbound, NodeSecurity, Outbound};
-use v2x_link::wsm::{self, DropReason, Implausible};
-use v2x_link::{GeoPos, Instant, Node, NodeId, RxInfo, Transmit, TxMeta};
+use v2x_node::security::{Inbound, NodeSecurity, Outbound};
+use v2x_node::wsm::{self, DropReason, Implausible};
+use v2x_node::{GeoPos, Instant, Node, NodeId, RxInfo, Transmit, TxMeta};
 use v2x_scenario::{CongestionAlgorithm, Road, Scenario};
 
 use crate::bsm::{car_bsm, BSM_INTERVAL};
@@ -206,7 +206,7 @@ impl ObuNode {
     }
 
     /// The 1609.2 verifier's counters, when it verifies.
-    pub fn verify_counts(&self) -> Option<v2x_link::security::VerifyCounts> {
+    pub fn verify_counts(&self) -> Option<v2x_node::security::VerifyCounts> {
         self.inbound.counts()
     }
 

@@ -3,9 +3,9 @@
 
 use std::collections::BTreeMap;
 
-use v2x_link::counts::percentile;
-use v2x_link::security::VerifyCounts;
-use v2x_link::wsm::DropCounts;
+use v2x_node::counts::percentile;
+use v2x_node::security::VerifyCounts;
+use v2x_node::wsm::DropCounts;
 
 /// Senders tracked individually; beyond, they are pooled under id 0.
 pub const MAX_TRACKED_SENDERS: usize = 64;

@@ -5,8 +5,8 @@
 
 use dsh::QueueReport;
 use v2x_codec::domain::{time, Queue, ReportHeader};
-use v2x_link::wsm::{DropReason, Implausible};
-use v2x_link::{GeoPos, Instant};
+use v2x_node::wsm::{DropReason, Implausible};
+use v2x_node::{GeoPos, Instant};
 use v2x_scenario::{LatLon, Road};
 
 /// Reports whose positions lie farther than this from the road are refused.

@@ -10,7 +10,7 @@ use std::time::Duration;
 use common::{scenario, warning};
 use dsh::Profile;
 use obu_agent::background::{BackgroundVehicle, Heard, SpeedCommand};
-use v2x_link::{Instant, NodeId, RxInfo, Transmit};
+use v2x_node::{Instant, NodeId, RxInfo, Transmit};
 use v2x_scenario::Traffic;
 
 fn hear(car: &mut BackgroundVehicle, now: Instant, tx: &Transmit) {

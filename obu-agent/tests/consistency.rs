@@ -7,7 +7,7 @@ mod common;
 use common::{scenario, warning};
 use dsh::Profile;
 use obu_agent::{ObuNode, ObuParams, EGO_ID};
-use v2x_link::{Instant, Node, RxInfo, Transmit};
+use v2x_node::{Instant, Node, RxInfo, Transmit};
 
 /// Delivers `tx` to `obu` at `now`, as the link would.
 fn deliver(obu: &mut ObuNode, now: Instant, tx: &Transmit) {

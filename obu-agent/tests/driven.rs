@@ -12,7 +12,7 @@ use std::time::Duration;
 use common::{scenario, warning};
 use dsh::{Profile, SpeedCommand, VehicleState};
 use obu_agent::{ObuNode, ObuParams, EGO_ID};
-use v2x_link::{Instant, Node, RxInfo};
+use v2x_node::{Instant, Node, RxInfo};
 
 #[test]
 fn a_driven_ego_plans_on_the_state_it_is_given() {
@@ -103,7 +103,7 @@ fn a_driven_ego_plans_on_the_state_it_is_given() {
     assert!(
         bsm.meta
             .position
-            .distance_m(&v2x_link::GeoPos::new(p.lat, p.lon))
+            .distance_m(&v2x_node::GeoPos::new(p.lat, p.lon))
             < 0.01
     );
 

@@ -4,8 +4,8 @@
 
 use v2x_codec::ieee1609dot2;
 use v2x_codec::wsmp::{WsmRepr, WsmpOptions};
-use v2x_link::node::dbm_i8;
-use v2x_link::{Instant, Transmit};
+use v2x_node::node::dbm_i8;
+use v2x_node::{Instant, Transmit};
 use v2x_security::CertInfo;
 
 use crate::ifm::{self, IfmError, IfmRequest, Payload};

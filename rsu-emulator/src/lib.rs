@@ -1,4 +1,4 @@
-//! The roadside unit and the UAV-borne OBU as sans-IO nodes ([`v2x_link::Node`]).
+//! The roadside unit and the UAV-borne OBU as sans-IO nodes ([`v2x_node::Node`]).
 //!
 //! Both observe the scenario's queue (its ground truth, with optional
 //! measurement noise) and broadcast what they see, the messages their
@@ -12,7 +12,7 @@
 //! docs/messages.md). Both log and count the BSMs they hear, and relay what
 //! V2X Hub's ImmediateForwardPlugin sends them ([`ifm`]).
 //!
-//! Time is Unix microseconds ([`v2x_link::Instant`]); `epoch` is the scenario's time
+//! Time is Unix microseconds ([`v2x_node::Instant`]); `epoch` is the scenario's time
 //! zero on that clock, so the same node runs on virtual time in process and on
 //! the system clock between processes.
 

@@ -8,8 +8,8 @@ use v2x_codec::domain::{
     SpeedHarmonization,
 };
 use v2x_codec::Message;
-use v2x_link::wsm;
-use v2x_link::{Instant, Transmit};
+use v2x_node::wsm;
+use v2x_node::{Instant, Transmit};
 
 use crate::node::SenderNode;
 use crate::params::Role;

@@ -10,9 +10,9 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 use v2x_codec::domain::Position;
 use v2x_codec::Message;
-use v2x_link::security::{Inbound, Outbound};
-use v2x_link::wsm::{self, DropReason, Implausible};
-use v2x_link::{GeoPos, Instant, NodeId, RxInfo, Transmit, TxMeta};
+use v2x_node::security::{Inbound, Outbound};
+use v2x_node::wsm::{self, DropReason, Implausible};
+use v2x_node::{GeoPos, Instant, NodeId, RxInfo, Transmit, TxMeta};
 use v2x_scenario::{Road, Scenario, Sends};
 
 use crate::detect;
@@ -262,7 +262,7 @@ impl SenderNode {
         }
     }
 
-    /// Takes one received frame (the [`v2x_link::Node`]'s
+    /// Takes one received frame (the [`v2x_node::Node`]'s
     /// `handle_receive`): counts it, and feeds an accepted BSM to the
     /// detector when it detects from BSMs.
     pub(crate) fn receive(&mut self, now: Instant, rx: &RxInfo, wsm: &[u8]) {

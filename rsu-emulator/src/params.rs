@@ -2,8 +2,8 @@
 //! once from a scenario (an `[[rsu]]` or the `[uav]`), with a UAV's
 //! [`Camera`].
 
-use v2x_link::security::NodeSecurity;
-use v2x_link::Instant;
+use v2x_node::security::NodeSecurity;
+use v2x_node::Instant;
 use v2x_scenario::{Road, Scenario, Sends};
 
 use crate::detect;

@@ -4,7 +4,7 @@
 
 use std::time::Duration;
 
-use v2x_link::{GeoPos, Instant, Node, NodeId, RxInfo, Transmit};
+use v2x_node::{GeoPos, Instant, Node, NodeId, RxInfo, Transmit};
 
 use crate::node::SenderNode;
 use crate::params::Role;

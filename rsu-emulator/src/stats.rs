@@ -3,8 +3,8 @@
 
 use std::collections::BTreeMap;
 
-use v2x_link::security::VerifyCounts;
-use v2x_link::wsm::DropCounts;
+use v2x_node::security::VerifyCounts;
+use v2x_node::wsm::DropCounts;
 
 use crate::ifm;
 

@@ -5,7 +5,7 @@
 use rsu_emulator::ifm::{IfmRequest, Payload, TxMode};
 use rsu_emulator::SenderNode;
 use v2x_codec::ieee1609dot2::{self, Security};
-use v2x_link::{Instant, Node};
+use v2x_node::{Instant, Node};
 use v2x_scenario::Scenario;
 
 const SPAT: &str = "001338000817A780000089680500204642B342B34802021A15A955A940181190ACD0ACD20100868555C555C00104342AAE2AAE002821A155715570";
@@ -127,7 +127,7 @@ fn a_signing_rsu_signs_what_it_is_asked_to_within_its_permissions() {
     let scenario = Scenario::load(&path, &[]).unwrap();
     let credential = v2x_security::Pki::from_seed(7).issue(v2x_security::Role::Rsu, 0);
     let params = rsu_emulator::SenderParams {
-        security: v2x_link::security::NodeSecurity {
+        security: v2x_node::security::NodeSecurity {
             credential: Some(credential),
             trust: None,
         },

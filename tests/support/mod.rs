@@ -72,7 +72,7 @@ pub fn wait(mut child: Child, what: &str, limit: Duration) -> ExitStatus {
 }
 
 /// The USDOT ODE's way of finding a J2735 message in a UDP datagram, read
-/// from its UDP receivers (independently of `v2x_link::forward`, which the
+/// from its UDP receivers (independently of `v2x_io::forward`, which the
 /// tests check against it): the message starts at its start flag, the
 /// MessageFrame's two messageId octets, taken at offset 0 or else at its
 /// first occurrence from offset 2 on; the generic receiver takes the known
@@ -199,7 +199,7 @@ pub fn pcap_wsms(pcap: &std::path::Path) -> Vec<(Duration, [u8; 6], Vec<u8>)> {
         let rt = usize::from(u16::from_le_bytes([packet.data[2], packet.data[3]]));
         let mut source = [0u8; 6];
         source.copy_from_slice(&packet.data[rt + 10..rt + 16]);
-        let wsm = v2x_link::pcap::wsm_from_radiotap(&packet.data)
+        let wsm = v2x_io::pcap::wsm_from_radiotap(&packet.data)
             .unwrap()
             .to_vec();
         out.push((packet.timestamp, source, wsm));

@@ -11,7 +11,8 @@ use std::time::{Duration, Instant as WallInstant};
 use bytes::Bytes;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use v2x_link::{GeoPos, Instant, LinkConfig, Medium, NodeId, Transmit, TxMeta};
+use v2x_node::{GeoPos, Instant, NodeId, Transmit, TxMeta};
+use v2x_radio::{LinkConfig, Medium};
 
 fn frame(sender: u32, seq: u32, t: Instant, pos: GeoPos, payload: &Bytes) -> Transmit {
     Transmit {
@@ -108,7 +109,7 @@ fn sparse(nodes: u32, frames: u32) -> Figures {
 fn channel(nodes: u32, millis: u64) -> (Figures, f64) {
     let origin = GeoPos::new(40.0, -83.0);
     let cfg = LinkConfig {
-        model: v2x_link::config::LinkModel::Channel,
+        model: v2x_radio::config::LinkModel::Channel,
         ..LinkConfig::default()
     };
     let mut m = Medium::new(&cfg, 1, Instant::ZERO, origin).unwrap();

@@ -26,10 +26,11 @@ use std::time::Duration;
 use tokio::net::UdpSocket;
 use tokio::sync::watch;
 use tokio::time::Instant as TokioInstant;
-use v2x_link::config::{LinkConfig, LinkModel};
-use v2x_link::transport::delivery::{DeadlineTimer, DeliveryConfig};
-use v2x_link::transport::{unix_now, Clock, Counters, TransportConfig, UdpTransport};
-use v2x_link::{GeoPos, Instant, NodeId, RadioModel, TxMeta};
+use v2x_radio::config::{LinkConfig, LinkModel};
+use v2x_io::transport::delivery::{DeadlineTimer, DeliveryConfig};
+use v2x_io::transport::{unix_now, Clock, Counters, TransportConfig, UdpTransport};
+use v2x_node::{GeoPos, Instant, NodeId, TxMeta};
+use v2x_radio::RadioModel;
 
 const PAYLOAD: usize = 100;
 
@@ -43,7 +44,7 @@ struct Stats {
 impl Stats {
     /// The workspace's percentile of the (sorted) errors; 0 when none.
     fn pct(&self, p: f64) -> i64 {
-        v2x_link::counts::percentile(&self.errors_us, p).unwrap_or(0)
+        v2x_node::counts::percentile(&self.errors_us, p).unwrap_or(0)
     }
 }
 

@@ -45,10 +45,10 @@ use v2x_codec::domain::time;
 use v2x_codec::ieee1609dot2;
 use v2x_codec::wsmp::WsmRepr;
 use v2x_codec::Message;
-use v2x_link::frame::{LinkFrame, LinkFrameRepr, MAX_DATAGRAM};
-use v2x_link::transport::{Clock, GroupSocket, TransportConfig};
-use v2x_link::wsm;
-use v2x_link::{Instant, NodeId, TxMeta};
+use v2x_radio::frame::{LinkFrame, LinkFrameRepr, MAX_DATAGRAM};
+use v2x_io::transport::{Clock, GroupSocket, TransportConfig};
+use v2x_node::wsm;
+use v2x_node::{Instant, NodeId, TxMeta};
 
 /// Frames learnt from the group, kept at most.
 const POOL: usize = 64;
@@ -75,7 +75,7 @@ fn parse_args() -> Result<Args, String> {
         port: defaults.port,
         iface: defaults.iface,
         duration: Duration::from_secs(5),
-        clock: Clock::new(v2x_link::transport::unix_now(), 1.0),
+        clock: Clock::new(v2x_io::transport::unix_now(), 1.0),
         seed: 1,
         rsu_target: false,
         kinds: KINDS.to_vec(),
@@ -139,7 +139,7 @@ struct Learnt {
 
 impl Learnt {
     fn learn(&mut self, datagram: &[u8]) {
-        let Ok(link) = v2x_link::LinkFrame::new_checked(datagram) else {
+        let Ok(link) = v2x_radio::LinkFrame::new_checked(datagram) else {
             return;
         };
         let meta = link.meta();
@@ -422,7 +422,7 @@ async fn run(args: &Args) -> std::io::Result<BTreeMap<&'static str, u64>> {
             sender: NodeId(FLOOD_ID + 3),
             seq: 0,
             tx_time: args.clock.now(),
-            position: v2x_link::GeoPos::new(40.0, -83.0),
+            position: v2x_node::GeoPos::new(40.0, -83.0),
             tx_power_dbm: 20.0,
             channel: 172,
         },

@@ -157,7 +157,7 @@ impl<W: Write> WsmPcapWriter<W> {
     /// Finishes the capture and returns the underlying writer.
     ///
     /// ```
-    /// # use v2x_link::pcap::*;
+    /// # use v2x_io::pcap::*;
     /// let meta = RadioMeta { channel: 172, signal_dbm: -70, source: [2, 0, 0, 0, 0, 1] };
     /// let mut frame = Vec::new();
     /// frame_wsm(&meta, 7, &[0x03, 0x00, 0x20, 0x00], &mut frame);

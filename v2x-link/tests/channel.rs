@@ -10,9 +10,10 @@
 use std::collections::BTreeMap;
 
 use bytes::Bytes;
-use v2x_link::channel::{airtime_us, Edca, SLOT_US};
-use v2x_link::config::{AccessCategory, LinkModel};
-use v2x_link::{GeoPos, Instant, LinkConfig, Medium, NodeId, Transmit, TxMeta};
+use v2x_radio::dot11p::{airtime_us, Edca, SLOT_US};
+use v2x_radio::config::{AccessCategory, LinkModel};
+use v2x_node::{GeoPos, Instant, NodeId, Transmit, TxMeta};
+use v2x_radio::{LinkConfig, Medium};
 
 const WSM: usize = 100;
 

@@ -8,11 +8,12 @@
 //!
 //! Run with `--nocapture` to see the measured figures.
 
-use v2x_link::config::{Gilbert, Jitter, LinkConfig, LinkModel, Outage, PairOverride};
-use v2x_link::model::{
+use v2x_radio::config::{Gilbert, Jitter, LinkConfig, LinkModel, Outage, PairOverride};
+use v2x_radio::model::{
     gilbert_bad_fraction, gilbert_stationary_loss, mean_rx_power_dbm, nakagami_m, pdr_at,
 };
-use v2x_link::{Delivery, GeoPos, Instant, LossReason, NodeId, RadioModel, TxMeta};
+use v2x_node::{GeoPos, Instant, NodeId, TxMeta};
+use v2x_radio::{Delivery, LossReason, RadioModel};
 
 /// Standard errors in every statistical bound.
 const Z: f64 = 4.5;

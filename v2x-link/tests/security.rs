@@ -5,9 +5,9 @@
 
 use v2x_codec::ieee1609dot2::{self, Security};
 use v2x_codec::wsmp::WsmRepr;
-use v2x_link::security::{time64, Inbound, NodeSecurity, Outbound, Trust};
-use v2x_link::wsm::{build_wsm, build_wsm_secured, parse_wsm_secured, DropReason};
-use v2x_link::{GeoPos, Instant, NodeId, TxMeta};
+use v2x_node::security::{time64, Inbound, NodeSecurity, Outbound, Trust};
+use v2x_node::wsm::{build_wsm, build_wsm_secured, parse_wsm_secured, DropReason};
+use v2x_node::{GeoPos, Instant, NodeId, TxMeta};
 use v2x_security::pki::Role;
 use v2x_security::{Credential, Pki, PkiParams, Signer, VerifierConfig};
 
@@ -50,7 +50,7 @@ fn node(pki: &Pki, credential: Credential) -> (Outbound, Inbound) {
 }
 
 #[track_caller]
-fn refusal(r: Result<v2x_link::wsm::Received, DropReason>) -> String {
+fn refusal(r: Result<v2x_node::wsm::Received, DropReason>) -> String {
     r.map(|_| ()).unwrap_err().name().into_owned()
 }
 

@@ -13,9 +13,10 @@ use std::time::Duration;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use tokio::sync::watch;
-use v2x_link::config::{LinkConfig, LinkModel};
-use v2x_link::transport::{unix_now, Counters, Delivered, TransportConfig, UdpTransport};
-use v2x_link::{GeoPos, LinkFrameRepr, NodeId, RadioModel, TxMeta};
+use v2x_radio::config::{LinkConfig, LinkModel};
+use v2x_io::transport::{unix_now, Counters, Delivered, TransportConfig, UdpTransport};
+use v2x_node::{GeoPos, NodeId, TxMeta};
+use v2x_radio::{LinkFrameRepr, RadioModel};
 
 /// Runs `body` on a tokio runtime inside a private network namespace.
 fn in_netns<F: Future<Output = ()>>(name: &str, body: impl FnOnce() -> F) {
@@ -353,7 +354,7 @@ fn channel_model_collides_overlapping_frames_and_defers_a_sender_that_hears_one(
                 data_rate_mbps: 3.0,
                 ..LinkConfig::default()
             };
-            let air = v2x_link::channel::airtime_us(1000, 3.0).unwrap();
+            let air = v2x_radio::dot11p::airtime_us(1000, 3.0).unwrap();
             assert_eq!(air, 2_816);
             let (mut a, _pa) = node(1, &cfg);
             let (mut r, _pr) = node(3, &cfg);
@@ -362,8 +363,8 @@ fn channel_model_collides_overlapping_frames_and_defers_a_sender_that_hears_one(
             let to = (group.group, group.port);
             let wsm = vec![0x5a; 1000];
             let long = vec![0xa5; 8000];
-            let long_air = v2x_link::channel::airtime_us(8000, 3.0).unwrap();
-            let frame_of = |sender: u32, seq: u32, tx_time: v2x_link::Instant, wsm: &[u8]| {
+            let long_air = v2x_radio::dot11p::airtime_us(8000, 3.0).unwrap();
+            let frame_of = |sender: u32, seq: u32, tx_time: v2x_node::Instant, wsm: &[u8]| {
                 let mut f = Vec::new();
                 LinkFrameRepr {
                     meta: TxMeta {
@@ -374,7 +375,7 @@ fn channel_model_collides_overlapping_frames_and_defers_a_sender_that_hears_one(
                 .emit(wsm, &mut f);
                 f
             };
-            let frame = |sender: u32, seq: u32, tx_time: v2x_link::Instant| {
+            let frame = |sender: u32, seq: u32, tx_time: v2x_node::Instant| {
                 let mut f = Vec::new();
                 LinkFrameRepr {
                     meta: TxMeta {
@@ -468,11 +469,11 @@ fn channel_access_queues_frames_in_order_and_counts_a_full_queue() {
                 fading: false,
                 ..LinkConfig::default()
             };
-            let handed = v2x_link::transport::MAC_QUEUE as u32 + 5;
+            let handed = v2x_io::transport::MAC_QUEUE as u32 + 5;
             let (mut a, _pa) = node(1, &cfg);
             let (mut r, _pr) = node(3, &cfg);
             let wsm = vec![0x5a; 100];
-            let air = v2x_link::channel::airtime_us(wsm.len(), cfg.data_rate_mbps).unwrap();
+            let air = v2x_radio::dot11p::airtime_us(wsm.len(), cfg.data_rate_mbps).unwrap();
             // Handed over back to back, with no await between them that
             // waits: the access task takes one or two off the queue
             // meanwhile at most.

@@ -2,12 +2,12 @@
 //!
 //! A road is a polyline in the local east/north plane around its first point, in the
 //! workspace's one projection ([`GeoPos::enu_from`] and [`GeoPos::offset`] of
-//! `v2x-link`, mean Earth radius [`v2x_link::types::EARTH_RADIUS_M`]), so that
+//! `v2x-link`, mean Earth radius [`v2x_node::types::EARTH_RADIUS_M`]), so that
 //! positions on the road and the link's distances agree. [`RoadGeometry`] holds that
 //! polyline precomputed; [`crate::Road`] builds it once and keeps it.
 
 use serde::{Deserialize, Serialize};
-use v2x_link::GeoPos;
+use v2x_node::GeoPos;
 
 /// A WGS84 position in degrees.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -165,7 +165,7 @@ impl RoadGeometry {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use v2x_link::types::EARTH_RADIUS_M;
+    use v2x_node::types::EARTH_RADIUS_M;
 
     const A: LatLon = LatLon {
         lat: 40.0,

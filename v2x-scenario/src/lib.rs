@@ -3,13 +3,13 @@
 //!
 //! - [`schema`]: the TOML schema of DESIGN.md section 5 (serde structs and their
 //!   defaults). Every key is documented in `scenarios/mil.toml`, except the rarer
-//!   `[link]` keys, documented on [`v2x_link::config::LinkConfig`].
+//!   `[link]` keys, documented on [`v2x_radio::config::LinkConfig`].
 //! - [`validate`]: loading (TOML, `--set` overrides, schema, the checks serde cannot
 //!   make), failing with a typed [`ScenarioError`] that names the key.
 //! - [`sends`]: what a sender broadcasts (`messages = [...]`).
 //! - [`overrides`]: `--set KEY=VALUE` by dotted path.
 //! - [`geometry`]: the road, mapping the along-road distance `d` to WGS84 positions and
-//!   back in the link's projection ([`v2x_link::GeoPos`]), precomputed once per road.
+//!   back in the link's projection ([`v2x_node::GeoPos`]), precomputed once per road.
 //!
 //! The crate is pure (no I/O but reading the scenario file, no clock): it depends on serde, toml, thiserror, the `dsh` parameter types and
 //! `v2x-link`'s `[link]` table and positions.

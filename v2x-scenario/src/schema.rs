@@ -1,7 +1,7 @@
 //! The scenario schema (DESIGN.md section 5): the serde structs of a scenario file,
 //! their defaults, and the parameter sets the runners derive from them. Every key is
 //! documented in `scenarios/mil.toml`, except the rarer `[link]` keys (pair overrides,
-//! path loss, reordering), documented on [`v2x_link::config::LinkConfig`]. Checks that
+//! path loss, reordering), documented on [`v2x_radio::config::LinkConfig`]. Checks that
 //! serde cannot make are in [`crate::validate`].
 
 use serde::{Deserialize, Serialize};
@@ -14,7 +14,7 @@ use crate::sends::Sends;
 
 /// The `[link]` table and its parts are the link crate's, so that every tool reads it
 /// the same way.
-pub use v2x_link::config::{Gilbert, Jitter, LinkConfig, LinkModel, Outage, PairOverride};
+pub use v2x_radio::config::{Gilbert, Jitter, LinkConfig, LinkModel, Outage, PairOverride};
 
 /// A whole scenario.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

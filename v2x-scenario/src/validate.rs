@@ -198,7 +198,7 @@ pub enum ScenarioError {
     EgoSumo(String),
     /// A bad `[link]` value.
     #[error(transparent)]
-    Link(#[from] v2x_link::config::ConfigError),
+    Link(#[from] v2x_radio::config::ConfigError),
     /// A numeric field outside its physical range.
     #[error(transparent)]
     OutOfRange(#[from] crate::ranges::OutOfRange),

@@ -52,7 +52,7 @@ fn main() {
         let wall = start.elapsed().as_secs_f64();
         let sim_s = world
             .now()
-            .saturating_since(v2x_link::Instant::from_millis(scenario.run.start_unix_ms))
+            .saturating_since(v2x_node::Instant::from_millis(scenario.run.start_unix_ms))
             .as_secs_f64();
         let delivered = world.medium().stats().delivered;
         if json {

@@ -25,8 +25,8 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rsu_emulator::{SenderNode, SenderParams};
 use v2x_codec::Message;
-use v2x_link::security::NodeSecurity;
-use v2x_link::{GeoPos, Instant, Node, NodeId, RxInfo, Transmit, TxMeta};
+use v2x_node::security::NodeSecurity;
+use v2x_node::{GeoPos, Instant, Node, NodeId, RxInfo, Transmit, TxMeta};
 use v2x_scenario::{AttackKind, Attacker, Scenario, SecurityMode, Sends};
 use v2x_security::pki::{Role, PSID_SPAT};
 use v2x_security::Pki;
@@ -182,7 +182,7 @@ impl AttackerNode {
 /// Whether `wsm` carries a queue report (anything but a BSM), read without
 /// verification: the attacker believes what it hears.
 fn is_report(wsm: &[u8]) -> bool {
-    v2x_link::wsm::parse_wsm(wsm)
+    v2x_node::wsm::parse_wsm(wsm)
         .is_ok_and(|r| !matches!(r.message, Message::BasicSafetyMessage(_)))
 }
 

@@ -16,7 +16,7 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use v2x_link::security::{NodeSecurity, Trust};
+use v2x_node::security::{NodeSecurity, Trust};
 use v2x_scenario::{Scenario, SecurityMode};
 use v2x_security::pki::Role;
 use v2x_security::{Credential, Pki, VerifierConfig, VerifyError};

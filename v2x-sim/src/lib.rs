@@ -2,7 +2,7 @@
 //!
 //! - [`world`]: [`World`], the scenario's RSUs, UAV-borne OBU, ego OBU agent
 //!   and background cars as sans-IO nodes on the in-memory medium
-//!   ([`v2x_link::Medium`]) and a virtual clock, with a pcap tap per node;
+//!   ([`v2x_radio::Medium`]) and a virtual clock, with a pcap tap per node;
 //!   `step`, `run_until`, `run`.
 //! - [`run`]: one profile on one scenario: the emulated world, or, for
 //!   `link.model = "ideal"`, DSH on ideal information (the link bypassed).

@@ -5,8 +5,8 @@
 use obu_agent::MessageStats;
 use rsu_emulator::{Role, SenderStats};
 use serde::Serialize;
-use v2x_link::transport::{Counters, RxCounters};
-use v2x_link::MediumStats;
+use v2x_io::transport::{Counters, RxCounters};
+use v2x_radio::MediumStats;
 
 /// What one sender did.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -32,7 +32,7 @@ pub struct TransportReport {
     pub rx: RxCounters,
     /// `link.model = "channel"`: the sending side's channel access.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub access: Option<v2x_link::transport::AccessCounters>,
+    pub access: Option<v2x_io::transport::AccessCounters>,
 }
 
 impl From<&Counters> for TransportReport {
@@ -106,7 +106,7 @@ pub struct RunReport {
     pub runtime: Option<RuntimeReport>,
     /// Each `--forward` sink's counters (emulator processes with sinks).
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub forward: Option<Vec<v2x_link::forward::SinkStats>>,
+    pub forward: Option<Vec<v2x_io::forward::SinkStats>>,
     /// The traffic's figures (SUMO runs only: `[traffic] engine = "sumo"`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub traffic: Option<crate::traffic::TrafficReport>,

@@ -37,9 +37,10 @@ use dsh::{Metrics, Profile, Sample};
 use obu_agent::background::{BackgroundStats, BackgroundVehicle, Heard, SpeedCommand};
 use obu_agent::{MessageStats, ObuNode, ObuParams, EGO_ID};
 use rsu_emulator::{SenderNode, SenderParams};
-use v2x_link::medium::MediumError;
-use v2x_link::pcap::{PcapError, PcapTap, WsmPcapWriter};
-use v2x_link::{GeoPos, Instant, Medium, MediumStats, Node, NodeId, RadioModel, Transmit};
+use v2x_radio::medium::MediumError;
+use v2x_io::pcap::{PcapError, PcapTap, WsmPcapWriter};
+use v2x_node::{GeoPos, Instant, Node, NodeId, Transmit};
+use v2x_radio::{Medium, MediumStats, RadioModel};
 use v2x_scenario::{Scenario, TrafficReceive};
 use v2x_traci::network::EGO_VEHICLE_ID;
 
@@ -151,7 +152,7 @@ struct DecodeOnce {
 impl DecodeOnce {
     const MAX: usize = 8192;
 
-    fn get(&mut self, info: &v2x_link::RxInfo, wsm: &bytes::Bytes) -> &Heard {
+    fn get(&mut self, info: &v2x_node::RxInfo, wsm: &bytes::Bytes) -> &Heard {
         let key = (info.sender, info.seq);
         let fresh = self.frames.get(&key).is_none_or(|(b, _)| b != wsm);
         if fresh {
@@ -467,7 +468,7 @@ impl World {
         let reach_m = RadioModel::new(&scenario.link, scenario.run.seed, EGO_ID, epoch)
             .map_err(MediumError::from)?
             .max_range_m()
-            + v2x_link::model::DISTANCE_EPSILON_M;
+            + v2x_radio::model::DISTANCE_EPSILON_M;
         Ok(World {
             epoch,
             medium,
@@ -882,8 +883,8 @@ impl World {
 mod tests {
     use super::*;
 
-    fn info(sender: u32, seq: u32) -> v2x_link::RxInfo {
-        let meta = v2x_link::TxMeta {
+    fn info(sender: u32, seq: u32) -> v2x_node::RxInfo {
+        let meta = v2x_node::TxMeta {
             sender: NodeId(sender),
             seq,
             tx_time: Instant::from_micros(0),
@@ -891,7 +892,7 @@ mod tests {
             tx_power_dbm: 20.0,
             channel: 172,
         };
-        v2x_link::RxInfo::new(&meta, Instant::from_micros(3_000), None)
+        v2x_node::RxInfo::new(&meta, Instant::from_micros(3_000), None)
     }
 
     #[test]

@@ -11,7 +11,7 @@ use anyhow::Context;
 use clap::Parser;
 use obu_agent::{ObuNode, ObuParams, EGO_ID};
 use v2x_emulators::CommonArgs;
-use v2x_link::{Node, NodeId};
+use v2x_node::{Node, NodeId};
 use v2x_sim::{LinkReport, RunReport};
 
 #[derive(Debug, Parser)]

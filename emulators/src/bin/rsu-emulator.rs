@@ -12,7 +12,7 @@ use clap::Parser;
 use rsu_emulator::{Role, SenderNode, SenderParams};
 use v2x_emulators::CommonArgs;
 use v2x_emulators::{RoleArg, SenderFile};
-use v2x_link::Node;
+use v2x_node::Node;
 
 #[derive(Debug, Parser)]
 #[command(
@@ -90,7 +90,7 @@ fn run() -> anyhow::Result<()> {
             let socket = std::net::UdpSocket::bind(addr)
                 .with_context(|| format!("--ifm-listen {addr}: cannot bind"))?;
             tracing::info!(addr = %socket.local_addr()?, "immediate forward: listening");
-            Some(v2x_link::driver::ExtraInput {
+            Some(v2x_io::driver::ExtraInput {
                 socket,
                 handle: Box::new(|node: &mut SenderNode, now, datagram: &[u8], _from| {
                     // Refusals are counted and logged by the node.

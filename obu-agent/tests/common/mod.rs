@@ -6,7 +6,7 @@ use std::path::Path;
 
 use v2x_codec::domain::{time, Position, Queue, QueueWarning, ReportHeader, SenderKind};
 use v2x_codec::Message;
-use v2x_link::{wsm, GeoPos, Instant, NodeId, Transmit, TxMeta};
+use v2x_node::{wsm, GeoPos, Instant, NodeId, Transmit, TxMeta};
 use v2x_scenario::Scenario;
 
 /// scenarios/quick.toml.

@@ -4,7 +4,7 @@
 
 use std::borrow::Cow;
 
-use v2x_link::CounterKey;
+use v2x_node::CounterKey;
 
 /// The largest datagram accepted, octets.
 pub const MAX_DATAGRAM: usize = 1400;
@@ -112,7 +112,7 @@ pub struct IfmStats {
     /// Forwarded: one transmission each.
     pub forwarded: u64,
     /// Refused, by reason.
-    pub refused: v2x_link::Counts<IfmRefusal>,
+    pub refused: v2x_node::Counts<IfmRefusal>,
 }
 
 impl IfmStats {

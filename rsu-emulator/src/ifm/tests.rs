@@ -2,7 +2,7 @@
 //! way a datagram is refused.
 
 use super::*;
-use v2x_link::CounterKey;
+use v2x_node::CounterKey;
 
 /// A public test SPaT, as in V2X Hub's ImmediateForwardPlugin examples.
 const SPAT: &str = "001338000817A780000089680500204642B342B34802021A15A955A940181190ACD0ACD20100868555C555C00104342AAE2AAE002821A155715570";

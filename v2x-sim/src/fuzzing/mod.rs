@@ -17,7 +17,8 @@ pub mod receive_path;
 
 use obu_agent::{ObuNode, ObuParams, EGO_ID};
 use rsu_emulator::SenderNode;
-use v2x_link::{GeoPos, Instant, LinkFrame, Node, NodeId, RxInfo, TxMeta};
+use v2x_node::{GeoPos, Instant, Node, NodeId, RxInfo, TxMeta};
+use v2x_radio::LinkFrame;
 use v2x_scenario::Scenario;
 
 /// The nodes under test.

@@ -3,7 +3,7 @@
 //! the stable toolchain (`v2x-sim/tests/fuzz_regressions.rs`).
 //!
 //! One input is a sequence of operations on a fresh UDP receiver
-//! (`v2x_link::transport::Receiver`: link-frame check, radio model, bounded
+//! (`v2x_io::transport::Receiver`: link-frame check, radio model, bounded
 //! delivery queue) in front of the ego agent on quick.toml, with a genuine
 //! RSU on the air:
 //!
@@ -25,10 +25,11 @@ use std::time::Duration;
 use bytes::Bytes;
 use obu_agent::ObuNode;
 use rsu_emulator::SenderNode;
-use v2x_link::frame::LinkFrameRepr;
-use v2x_link::model::MAX_PAIRS;
-use v2x_link::transport::Receiver;
-use v2x_link::{GeoPos, Instant, Node, NodeId, RadioModel, TxMeta};
+use v2x_radio::frame::LinkFrameRepr;
+use v2x_radio::model::MAX_PAIRS;
+use v2x_io::transport::Receiver;
+use v2x_node::{GeoPos, Instant, Node, NodeId, TxMeta};
+use v2x_radio::RadioModel;
 use v2x_scenario::Scenario;
 
 use super::agent_in_range_with;
