@@ -1,0 +1,26 @@
+//! Why a world could not be built or stepped.
+
+use v2x_link::medium::MediumError;
+use v2x_link::pcap::PcapError;
+
+use crate::keys::KeysError;
+
+/// Why a world could not be built.
+#[derive(Debug, thiserror::Error)]
+pub enum WorldError {
+    /// The `[link]` table or the node set is not one the medium accepts.
+    #[error("link: {0}")]
+    Medium(#[from] MediumError),
+    /// A capture could not be started.
+    #[error(transparent)]
+    Pcap(#[from] PcapError),
+    /// The `[security]` table's PKI.
+    #[error(transparent)]
+    Keys(#[from] KeysError),
+    /// The SUMO co-simulation.
+    #[error("SUMO traffic: {0}")]
+    Sumo(#[from] v2x_traci::SumoError),
+    /// The SUMO run's temporary folder.
+    #[error("SUMO traffic: cannot create a temporary folder")]
+    TempDir(#[source] std::io::Error),
+}
