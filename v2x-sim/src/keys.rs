@@ -13,13 +13,14 @@
 //! (background car k). RSU and UAV certificates permit their role's PSIDs
 //! and `run.psid`; vehicle certificates only the BSM's.
 
-use std::collections::BTreeMap;
 use std::path::Path;
 
 use v2x_link::security::{NodeSecurity, Trust};
 use v2x_scenario::{Scenario, SecurityMode};
 use v2x_security::pki::Role;
 use v2x_security::{Credential, Pki, VerifierConfig, VerifyError};
+
+use crate::pki_files::LoadedPki;
 
 /// Why a scenario's keys could not be made.
 #[derive(Debug, thiserror::Error)]
@@ -36,10 +37,10 @@ pub enum KeysError {
 #[derive(Debug, Clone)]
 pub struct Keys {
     mode: SecurityMode,
-    pki: Pki,
+    /// The PKI, with the folder's end entities when loaded from one.
+    pki: LoadedPki,
     trust: Trust,
     extra_psid: u64,
-    from_folder: BTreeMap<String, Credential>,
 }
 
 impl Keys {
@@ -54,14 +55,18 @@ impl Keys {
 
     /// The keys of `scenario` from the PKI folder `dir` (`v2x pki init`).
     pub fn from_folder(scenario: &Scenario, dir: &Path) -> Result<Self, KeysError> {
-        let loaded = crate::pki_files::load_pki(dir, scenario.run.seed)?;
-        let mut keys = Self::with_pki(scenario, loaded.pki().clone())?;
-        keys.from_folder = loaded.end_entities().clone();
-        Ok(keys)
+        Self::with_loaded(
+            scenario,
+            crate::pki_files::load_pki(dir, scenario.run.seed)?,
+        )
     }
 
     /// The keys of `scenario` from `pki`.
     pub fn with_pki(scenario: &Scenario, pki: Pki) -> Result<Self, KeysError> {
+        Self::with_loaded(scenario, LoadedPki::issuing(pki))
+    }
+
+    fn with_loaded(scenario: &Scenario, pki: LoadedPki) -> Result<Self, KeysError> {
         let sec = &scenario.security;
         let config = VerifierConfig {
             max_age_us: sec.max_age_ms.saturating_mul(1000),
@@ -69,8 +74,8 @@ impl Keys {
             ..VerifierConfig::default()
         };
         let trust = Trust::new(
-            &pki.root.certificate,
-            std::slice::from_ref(&pki.authority.certificate_coer),
+            &pki.pki().root.certificate,
+            std::slice::from_ref(&pki.pki().authority.certificate_coer),
             config,
         )?;
         Ok(Keys {
@@ -78,7 +83,6 @@ impl Keys {
             pki,
             trust,
             extra_psid: u64::from(scenario.run.psid),
-            from_folder: BTreeMap::new(),
         })
     }
 
@@ -89,7 +93,7 @@ impl Keys {
 
     /// The PKI.
     pub fn pki(&self) -> &Pki {
-        &self.pki
+        self.pki.pki()
     }
 
     /// What verifying nodes trust.
@@ -98,17 +102,14 @@ impl Keys {
     }
 
     /// The credential of the `index`-th node of `role` (see the module
-    /// docs for the names and permissions).
+    /// docs for the names and permissions): the folder's, or issued with
+    /// the role's PSIDs (and `run.psid`, but for vehicles).
     pub fn credential(&self, role: Role, index: u32) -> Credential {
-        let name = format!("{}-{index}", role.name());
-        if let Some(c) = self.from_folder.get(&name) {
-            return c.clone();
-        }
         let mut psids = role.psids().to_vec();
         if role != Role::Vehicle && !psids.contains(&self.extra_psid) {
             psids.push(self.extra_psid);
         }
-        self.pki.issue_with(&name, &psids)
+        self.pki.credential_with(role, index, &psids)
     }
 
     /// A node that signs with `role`/`index`'s credential and, when

@@ -142,14 +142,29 @@ impl LoadedPki {
         &self.end_entities
     }
 
+    /// `pki` without a folder's end entities: every credential is issued
+    /// from it.
+    pub fn issuing(pki: Pki) -> Self {
+        LoadedPki {
+            pki,
+            end_entities: BTreeMap::new(),
+        }
+    }
+
     /// The credential `<role>-<index>`: the folder's if it has one, else
     /// issued now from the loaded authorization CA (deterministic in the
     /// seed and the name, like [`Pki::issue`]).
     pub fn credential(&self, role: Role, index: u32) -> Credential {
+        self.credential_with(role, index, role.psids())
+    }
+
+    /// As [`LoadedPki::credential`], one issued now permitting `psids`
+    /// ([`Pki::issue_with`]).
+    pub fn credential_with(&self, role: Role, index: u32, psids: &[u64]) -> Credential {
         let name = format!("{}-{index}", role.name());
         match self.end_entities.get(&name) {
             Some(credential) => credential.clone(),
-            None => self.pki.issue(role, index),
+            None => self.pki.issue_with(&name, psids),
         }
     }
 }
