@@ -454,21 +454,18 @@ impl Node for ObuNode {
             cc.heard(now, rx.sender, rx.position);
         }
         let reports_queue = outcome.is_ok() && kind.is_some_and(|k| k != "vehicle_obu");
-        let s = self.stats.sender(sender, outcome.is_ok(), reports_queue);
+        let s = match &outcome {
+            Ok(()) => self.stats.accept(sender, reports_queue),
+            Err(_) => self.stats.sender(sender, false, false),
+        };
         if let Some(k) = kind {
             s.kind.get_or_insert_with(|| k.to_owned());
         }
         s.received += 1;
-        match outcome {
-            Ok(()) => {
-                s.accepted += 1;
-                self.stats.accepted += 1;
-            }
-            Err(reason) => {
-                s.dropped.count(&reason);
-                self.stats.dropped.count(&reason);
-                tracing::debug!(node = self.p.id.0, from = sender, reason = %reason, "dropped");
-            }
+        if let Err(reason) = outcome {
+            s.dropped.count(&reason);
+            self.stats.dropped.count(&reason);
+            tracing::debug!(node = self.p.id.0, from = sender, reason = %reason, "dropped");
         }
     }
 

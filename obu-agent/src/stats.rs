@@ -33,10 +33,6 @@ pub struct SenderMessages {
     pub age_ms_p99: Option<f64>,
     #[serde(skip)]
     pub(crate) ages_ms: Vec<f64>,
-    /// One of its messages was accepted (`verified` in
-    /// [`MessageStats::sender`]).
-    #[serde(skip)]
-    verified: bool,
 }
 
 /// Everything the agent counted about messages.
@@ -60,16 +56,18 @@ pub struct MessageStats {
     /// Its BSMs' congestion control (`[congestion] algorithm = "j2945_1"`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub congestion: Option<crate::congestion::CongestionStats>,
-    /// Tracked senders (not the pool) none of whose messages was accepted:
-    /// kept as a count, since a flood of new sender ids asks for it on
-    /// every datagram.
+    /// Tracked senders (not the pool) none of whose messages was accepted
+    /// (`accepted == 0`): kept as a count, since a flood of new sender ids
+    /// asks for it on every datagram; it falls as a sender's first message
+    /// is counted ([`MessageStats::accept`]).
     #[serde(skip)]
     unverified: usize,
 }
 
 impl MessageStats {
-    /// The counters of sender `id`; `verified` when the message at hand was
-    /// accepted, `reports_queue` when it is an accepted queue report (a
+    /// The counters of sender `id`; `verified` when the message at hand is
+    /// accepted (and [`MessageStats::accept`] counts it), `reports_queue`
+    /// when it is an accepted queue report (a
     /// QueueWarning, SpeedHarmonization or queue TIM). A new sender gets its
     /// own slot while there is room (and, when not verified, while fewer
     /// than [`MAX_UNVERIFIED_SENDERS`] hold one); otherwise it is pooled
@@ -83,6 +81,27 @@ impl MessageStats {
         verified: bool,
         reports_queue: bool,
     ) -> &mut SenderMessages {
+        let id = self.slot(id, verified, reports_queue);
+        self.senders.get_mut(&id).expect("slot() made it")
+    }
+
+    /// Counts an accepted message of sender `id` (`reports_queue` as for
+    /// [`MessageStats::sender`]), in all and in its counters, which it
+    /// returns.
+    pub(crate) fn accept(&mut self, id: u32, reports_queue: bool) -> &mut SenderMessages {
+        let id = self.slot(id, true, reports_queue);
+        self.accepted += 1;
+        let s = self.senders.get_mut(&id).expect("slot() made it");
+        if id != 0 && s.accepted == 0 {
+            self.unverified -= 1;
+        }
+        s.accepted += 1;
+        s
+    }
+
+    /// The slot sender `id` counts in (see [`MessageStats::sender`]), made
+    /// if new.
+    fn slot(&mut self, id: u32, verified: bool, reports_queue: bool) -> u32 {
         let known = self.senders.contains_key(&id);
         let room = self.senders.len() < MAX_TRACKED_SENDERS;
         let requested = id;
@@ -99,7 +118,7 @@ impl MessageStats {
                 .map(|(k, _)| *k);
             if let Some(v) = vehicle {
                 let old = self.senders.remove(&v).unwrap_or_default();
-                if !old.verified {
+                if old.accepted == 0 {
                     self.unverified -= 1;
                 }
                 let pool = self.senders.entry(0).or_default();
@@ -111,17 +130,13 @@ impl MessageStats {
             }
         }
         let unverified = &mut self.unverified;
-        let s = self.senders.entry(id).or_insert_with(|| {
+        self.senders.entry(id).or_insert_with(|| {
             if id != 0 {
                 *unverified += 1;
             }
             SenderMessages::default()
         });
-        if id != 0 && verified && !s.verified {
-            s.verified = true;
-            self.unverified -= 1;
-        }
-        s
+        id
     }
 
     /// Computes the age percentiles.
@@ -154,17 +169,16 @@ mod tests {
     fn a_queue_reporter_takes_a_bsm_only_slot_when_cars_filled_the_table() {
         let mut m = MessageStats::default();
         for car in 1000..1000 + MAX_TRACKED_SENDERS as u32 {
-            let s = m.sender(car, true, false);
+            let s = m.accept(car, false);
             s.kind = Some("vehicle_obu".into());
             s.received += 1;
-            s.accepted += 1;
         }
         assert_eq!(m.senders.len(), MAX_TRACKED_SENDERS);
         // Another car is pooled; the RSU's first accepted report evicts one
         // car into the pool, whose counts are kept there.
         m.sender(5000, true, false).received += 1;
         assert!(!m.senders.contains_key(&5000));
-        m.sender(1, true, true).accepted += 1;
+        m.accept(1, true);
         assert!(m.senders.contains_key(&1));
         assert!(m.senders.len() <= MAX_TRACKED_SENDERS + 1);
         let pool = &m.senders[&0];
@@ -175,9 +189,9 @@ mod tests {
         // Nor does a queue reporter when no BSM-only sender is left to go.
         let mut full = MessageStats::default();
         for rsu in 10..10 + MAX_TRACKED_SENDERS as u32 {
-            full.sender(rsu, true, true).kind = Some("rsu".into());
+            full.accept(rsu, true).kind = Some("rsu".into());
         }
-        full.sender(3, true, true);
+        full.accept(3, true);
         assert!(!full.senders.contains_key(&3));
         assert_eq!(full.senders.len(), MAX_TRACKED_SENDERS + 1);
     }
@@ -200,12 +214,12 @@ mod tests {
         assert_eq!(m.unverified, MAX_UNVERIFIED_SENDERS);
         assert!(!m.senders.contains_key(&(MAX_UNVERIFIED_SENDERS as u32 + 1)));
         // A real sender still gets its own slot.
-        m.sender(9000, true, false).accepted += 1;
+        m.accept(9000, false);
         assert!(m.senders.contains_key(&9000));
         // One of the flood's senders is accepted at last: one more
         // unverified sender fits, not two.
-        m.sender(1, true, false).accepted += 1;
-        m.sender(1, true, false).accepted += 1;
+        m.accept(1, false);
+        m.accept(1, false);
         assert_eq!(m.unverified, MAX_UNVERIFIED_SENDERS - 1);
         m.sender(2001, false, false).received += 1;
         m.sender(2002, false, false).received += 1;
@@ -217,12 +231,15 @@ mod tests {
         let mut c = MessageStats::default();
         for car in 100..100 + MAX_TRACKED_SENDERS as u32 {
             let verified = car % 2 == 1;
-            let s = c.sender(car, verified, false);
+            let s = if verified {
+                c.accept(car, false)
+            } else {
+                c.sender(car, false, false)
+            };
             s.kind = Some("vehicle_obu".into());
-            s.accepted += u64::from(verified);
         }
         let before = c.unverified;
-        c.sender(7, true, true).accepted += 1;
+        c.accept(7, true);
         assert!(c.senders.contains_key(&7));
         assert_eq!(c.unverified, unverified_by_walk(&c));
         assert_eq!(c.unverified, before - 1);
