@@ -9,6 +9,13 @@ use dsh::Profile;
 use obu_agent::{ObuNode, ObuParams, EGO_ID};
 use v2x_link::{Instant, Node, RxInfo, Transmit};
 
+/// The ego's agent of `sc`, and its scenario time zero.
+fn agent(sc: &v2x_scenario::Scenario) -> (ObuNode, Instant) {
+    let epoch = Instant::from_millis(sc.run.start_unix_ms);
+    let params = ObuParams::from_scenario(sc, Profile::SingleSigmoid, EGO_ID, epoch);
+    (ObuNode::new(params), epoch)
+}
+
 /// Delivers `tx` to `obu` at `now`, as the link would.
 fn deliver(obu: &mut ObuNode, now: Instant, tx: &Transmit) {
     obu.handle_receive(now, &RxInfo::new(&tx.meta, now, None), &tx.wsm);
@@ -17,13 +24,7 @@ fn deliver(obu: &mut ObuNode, now: Instant, tx: &Transmit) {
 #[test]
 fn a_lone_jump_is_held_and_a_repeated_one_taken() {
     let sc = scenario();
-    let epoch = Instant::from_millis(sc.run.start_unix_ms);
-    let mut obu = ObuNode::new(ObuParams::from_scenario(
-        &sc,
-        Profile::SingleSigmoid,
-        EGO_ID,
-        epoch,
-    ));
+    let (mut obu, epoch) = agent(&sc);
     let at = |ms: u64| epoch + std::time::Duration::from_millis(ms);
     deliver(&mut obu, at(100), &warning(&sc, 1, 1, at(97), 700.0));
     deliver(&mut obu, at(200), &warning(&sc, 1, 2, at(197), 700.0));
@@ -64,13 +65,7 @@ fn a_lone_jump_is_held_and_a_repeated_one_taken() {
 #[test]
 fn an_independent_sender_confirms_at_once() {
     let sc = scenario();
-    let epoch = Instant::from_millis(sc.run.start_unix_ms);
-    let mut obu = ObuNode::new(ObuParams::from_scenario(
-        &sc,
-        Profile::SingleSigmoid,
-        EGO_ID,
-        epoch,
-    ));
+    let (mut obu, epoch) = agent(&sc);
     let at = |ms: u64| epoch + std::time::Duration::from_millis(ms);
     deliver(&mut obu, at(100), &warning(&sc, 1, 1, at(97), 700.0));
     // Sender 1 moves the BOQ 100 m: held.

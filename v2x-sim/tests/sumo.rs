@@ -3,23 +3,11 @@
 //! broadcasts BSMs that reach the RSU and the ego through the link, the run
 //! is deterministic per seed, and scenarios/sumo.toml runs.
 
+mod common;
+
+use common::{require_sumo, sumo_scenario as scenario};
 use dsh::Profile;
-use v2x_scenario::Scenario;
 use v2x_sim::world::World;
-
-fn require_sumo() {
-    let found = std::process::Command::new("sumo")
-        .arg("--version")
-        .output()
-        .is_ok_and(|o| o.status.success());
-    assert!(found, "sumo not found: this test runs Debian's sumo 1.15 (.ci/run installs it: apt-get install sumo)");
-}
-
-fn scenario(sets: &[&str]) -> Scenario {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/sumo.toml");
-    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
-    Scenario::load(std::path::Path::new(path), &sets).unwrap()
-}
 
 #[test]
 fn sumo_vehicles_broadcast_bsms_through_the_link() {

@@ -3,23 +3,13 @@
 //! .ci/run installs it) on scenarios/sumo.toml's 3-to-1 lane drop at
 //! 1800 m with 4500 veh/h.
 
+mod common;
+
+use common::{require_sumo, sumo_scenario as scenario};
 use dsh::Profile;
 use v2x_scenario::Scenario;
 use v2x_sim::run_profile;
 use v2x_sim::traffic::TrafficReport;
-
-fn require_sumo() {
-    let found = std::process::Command::new("sumo")
-        .arg("--version")
-        .output()
-        .is_ok_and(|o| o.status.success());
-    assert!(found, "sumo not found: this test runs Debian's sumo 1.15 (.ci/run installs it: apt-get install sumo)");
-}
-
-fn scenario(sets: &[String]) -> Scenario {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/sumo.toml");
-    Scenario::load(std::path::Path::new(path), sets).unwrap()
-}
 
 /// 120 s of sumo.toml with the RSU detecting, unsecured and with a 600 m
 /// radio range (for speed: every connected car hears every other in range,

@@ -268,13 +268,13 @@ impl World {
             }
         }
         if let Some(s) = self.sumo.as_mut().filter(|s| s.next <= now) {
-            s.step(
-                now,
-                &mut self.nodes,
-                self.ego,
-                &mut self.medium,
-                &mut self.fleet,
-            )?;
+            let moved = sumo::Moved {
+                nodes: &mut self.nodes,
+                ego: self.ego,
+                medium: &mut self.medium,
+                fleet: &mut self.fleet,
+            };
+            s.step(now, moved)?;
         }
         self.fleet.run_due(now, &mut self.medium)?;
         Ok(Some(now))

@@ -86,6 +86,15 @@ struct Detectors {
     loops: Vec<usize>,
 }
 
+/// The parts of the world a SUMO step moves: its nodes (the ego's agent
+/// at `ego`), the medium and the background cars.
+pub(super) struct Moved<'a> {
+    pub(super) nodes: &'a mut [AnyNode],
+    pub(super) ego: usize,
+    pub(super) medium: &'a mut Medium,
+    pub(super) fleet: &'a mut Fleet,
+}
+
 /// A number for SUMO's vehicle `id` (`f.<n>`: n), for a detector's table;
 /// another id's FNV-1a hash, below the induction loops' ids.
 fn sumo_number(id: &str) -> u32 {
@@ -197,17 +206,11 @@ impl SumoCars {
 
     /// One SUMO step (`sumo_step_divisor` of SUMO's) at `now`, then SUMO's
     /// vehicles into the world: new connected ones join the medium and the
-    /// `fleet`, the others move, those gone are parked; the detectors among
-    /// `nodes` observe, and the DSH cars' and the ego's (`nodes[ego]`)
-    /// advisories go to SUMO.
-    pub(super) fn step(
-        &mut self,
-        now: Instant,
-        nodes: &mut [AnyNode],
-        ego: usize,
-        medium: &mut Medium,
-        fleet: &mut Fleet,
-    ) -> Result<(), WorldError> {
+    /// fleet, the others move, those gone are parked; the detectors among
+    /// the nodes observe, and the DSH cars' and the ego's advisories go to
+    /// SUMO.
+    pub(super) fn step(&mut self, now: Instant, w: Moved<'_>) -> Result<(), WorldError> {
+        let nodes = w.nodes;
         // The detecting RSU's last report, and the UAV camera's, before SUMO
         // moves on.
         let last_back = |i: Option<usize>| match i.map(|i| &nodes[i]) {
@@ -226,8 +229,16 @@ impl SumoCars {
         self.next = self.next + self.dt;
         self.summary.steps += 1;
         self.summary.max_on_road = self.summary.max_on_road.max(self.sumo.vehicle_count());
-        self.follow_vehicles(now, medium, fleet)?;
-        self.steer(now, nodes, ego, medium, fleet)
+        self.follow_vehicles(now, w.medium, w.fleet)?;
+        self.steer(
+            now,
+            Moved {
+                nodes,
+                ego: w.ego,
+                medium: w.medium,
+                fleet: w.fleet,
+            },
+        )
     }
 
     /// The detectors among `nodes` observe SUMO's step (scenario time
@@ -371,18 +382,11 @@ impl SumoCars {
     }
 
     /// DSH-equipped vehicles plan from SUMO's state of this step, and so
-    /// does the ego (`nodes[ego]`) when SUMO drives it; their speed
-    /// commands go to SUMO in one message before its next step.
-    fn steer(
-        &mut self,
-        now: Instant,
-        nodes: &mut [AnyNode],
-        ego: usize,
-        medium: &mut Medium,
-        fleet: &mut Fleet,
-    ) -> Result<(), WorldError> {
+    /// does the ego when SUMO drives it; their speed commands go to SUMO in
+    /// one message before its next step.
+    fn steer(&mut self, now: Instant, w: Moved<'_>) -> Result<(), WorldError> {
         let s = self;
-        let traffic = &mut fleet.cars;
+        let traffic = &mut w.fleet.cars;
         s.dsh_cars.retain(|(_, k)| !traffic[*k].is_parked());
         let mut commands: Vec<(&str, f64)> = s
             .dsh_cars
@@ -404,13 +408,13 @@ impl SumoCars {
             });
             let vehicles: Vec<&v2x_traci::VehicleState> = s.sumo.vehicles().collect();
             let truth = state.and_then(|st| s.meter.queue_ahead(&vehicles, EGO_VEHICLE_ID, st.d_m));
-            if let AnyNode::Obu(o) = &mut nodes[ego] {
+            if let AnyNode::Obu(o) = &mut w.nodes[w.ego] {
                 match o.drive(now, state, truth.as_ref()) {
                     Some(SpeedCommand::Set(v)) => commands.push((EGO_VEHICLE_ID, v)),
                     Some(SpeedCommand::Release) => commands.push((EGO_VEHICLE_ID, -1.0)),
                     None => {}
                 }
-                medium.set_position(o.id(), o.position())?;
+                w.medium.set_position(o.id(), o.position())?;
             }
         }
         s.sumo.set_speeds(commands)?;
