@@ -15,7 +15,7 @@
 
 mod support;
 
-use support::{dead_port, in_netns, ode, pcap_wsms, root, sibling_bin, wait, Collector};
+use support::{free_port, in_netns, ode, pcap_wsms, root, sibling_bin, wait, Collector};
 
 use std::path::Path;
 use std::process::{Command, Stdio};
@@ -62,7 +62,7 @@ fn run(dir: &Path, forward: bool) -> (PerSink, PerSink, String) {
             } else {
                 Vec::new()
             },
-            dead: dead_port(),
+            dead: free_port(),
         })
         .collect();
     let spawn = |bin: &str, extra: &[&str], name: &str, node: Option<&Node>| {

@@ -10,7 +10,7 @@
 
 mod support;
 
-use support::{in_netns, root, sibling_bin, wait};
+use support::{free_port, in_netns, pcap_wsms, root, sibling_bin, wait};
 
 use std::collections::BTreeMap;
 use std::net::UdpSocket;
@@ -69,22 +69,6 @@ struct Expected {
     secured: Secured,
 }
 
-/// Every frame of `pcap`: its WSM.
-fn captured_wsms(pcap: &Path) -> Vec<Vec<u8>> {
-    let file = std::fs::File::open(pcap).unwrap();
-    let mut reader = pcap_file::pcap::PcapReader::new(file).unwrap();
-    let mut out = Vec::new();
-    while let Some(packet) = reader.next_packet() {
-        let packet = packet.unwrap();
-        out.push(
-            v2x_link::pcap::wsm_from_radiotap(&packet.data)
-                .unwrap()
-                .to_vec(),
-        );
-    }
-    out
-}
-
 /// Per frame, as tshark reads it: WSMP PSID, the WAVE elements' ids and
 /// data, the radiotap channel frequency, and the 1609.2 signer choice
 /// (tshark hands only PSIDs 0x20 and 0x82 to its 1609.2 dissector).
@@ -125,11 +109,7 @@ fn rsu_forwards_v2x_hub_immediate_forward_datagrams() {
     in_netns("rsu_forwards_v2x_hub_immediate_forward_datagrams", || {
         let dir = tempfile::tempdir().unwrap();
         let dir = dir.path();
-        let port = UdpSocket::bind("127.0.0.1:0")
-            .unwrap()
-            .local_addr()
-            .unwrap()
-            .port();
+        let port = free_port();
         let listen = format!("127.0.0.1:{port}");
         let log = dir.join("rsu.log");
         let child = Command::new(sibling_bin("rsu-emulator"))
@@ -302,7 +282,10 @@ fn rsu_forwards_v2x_hub_immediate_forward_datagrams() {
 
         // The capture: each forwarded payload, once, as asked.
         let pcap = dir.join("rsu.pcap");
-        let wsms = captured_wsms(&pcap);
+        let wsms: Vec<Vec<u8>> = pcap_wsms(&pcap)
+            .into_iter()
+            .map(|(_, _, wsm)| wsm)
+            .collect();
         let rows = tshark_rows(&pcap);
         assert_eq!(rows.len(), wsms.len());
         let mut own_frames = 0;

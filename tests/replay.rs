@@ -8,7 +8,7 @@
 
 mod support;
 
-use support::{in_netns, pcap_wsms, root, wait, Collector};
+use support::{in_netns, pcap_packets, pcap_wsms, root, wait, Collector};
 
 use std::path::Path;
 use std::process::Command;
@@ -102,14 +102,13 @@ fn spacing_errors_ms(dir: &Path, pcaps: &[&str], limit: usize, speed: f64) -> Ve
         assert_eq!(d, wsm, "frame {i}: the WSM, intact, in order");
     }
     // The wire: Ethernet (lo) + IPv4 + UDP, then the WSM.
-    let file = std::fs::File::open(&wire).unwrap();
-    let mut reader = pcap_file::pcap::PcapReader::new(file).unwrap();
-    let mut on_wire = Vec::new();
-    while let Some(p) = reader.next_packet() {
-        let p = p.unwrap();
-        let ihl = usize::from(p.data[14] & 0x0F) * 4;
-        on_wire.push((p.timestamp, p.data[14 + ihl + 8..].to_vec()));
-    }
+    let on_wire: Vec<(Duration, Vec<u8>)> = pcap_packets(&wire)
+        .into_iter()
+        .map(|(timestamp, data)| {
+            let ihl = usize::from(data[14] & 0x0F) * 4;
+            (timestamp, data[14 + ihl + 8..].to_vec())
+        })
+        .collect();
     let dumpcap_log = std::fs::read_to_string(&log).unwrap_or_default();
     assert_eq!(
         on_wire.len(),

@@ -1,6 +1,7 @@
 //! Shared by the workspace tests that start real processes: where the
 //! binaries are, running a test body inside a private network namespace,
-//! and waiting for a child with a time limit.
+//! waiting for a child with a time limit, UDP ports and receivers, and
+//! reading captures.
 #![allow(dead_code)] // each test file uses its own subset
 
 #[path = "../../v2x-link/tests/common/netns.rs"]
@@ -179,8 +180,9 @@ impl Collector {
     }
 }
 
-/// A UDP port on 127.0.0.1 that nothing listens on (bound, then closed).
-pub fn dead_port() -> u16 {
+/// A free UDP port on 127.0.0.1 (bound, then closed): nothing listens on
+/// it until a process binds it.
+pub fn free_port() -> u16 {
     std::net::UdpSocket::bind("127.0.0.1:0")
         .unwrap()
         .local_addr()
@@ -188,21 +190,29 @@ pub fn dead_port() -> u16 {
         .port()
 }
 
-/// Every frame of a pcap of ours: its time and WSM.
-pub fn pcap_wsms(pcap: &std::path::Path) -> Vec<(Duration, [u8; 6], Vec<u8>)> {
+/// Every packet of the capture `pcap`: its time and octets.
+pub fn pcap_packets(pcap: &std::path::Path) -> Vec<(Duration, Vec<u8>)> {
     let file = std::fs::File::open(pcap).unwrap();
     let mut reader = pcap_file::pcap::PcapReader::new(file).unwrap();
     let mut out = Vec::new();
     while let Some(packet) = reader.next_packet() {
         let packet = packet.unwrap();
-        // radiotap length, then 802.11 addr2 (transmitter) at offset 10.
-        let rt = usize::from(u16::from_le_bytes([packet.data[2], packet.data[3]]));
-        let mut source = [0u8; 6];
-        source.copy_from_slice(&packet.data[rt + 10..rt + 16]);
-        let wsm = v2x_link::pcap::wsm_from_radiotap(&packet.data)
-            .unwrap()
-            .to_vec();
-        out.push((packet.timestamp, source, wsm));
+        out.push((packet.timestamp, packet.data.into_owned()));
     }
     out
+}
+
+/// Every frame of a pcap of ours: its time, transmitter MAC and WSM.
+pub fn pcap_wsms(pcap: &std::path::Path) -> Vec<(Duration, [u8; 6], Vec<u8>)> {
+    pcap_packets(pcap)
+        .into_iter()
+        .map(|(timestamp, data)| {
+            // radiotap length, then 802.11 addr2 (transmitter) at offset 10.
+            let rt = usize::from(u16::from_le_bytes([data[2], data[3]]));
+            let mut source = [0u8; 6];
+            source.copy_from_slice(&data[rt + 10..rt + 16]);
+            let wsm = v2x_link::pcap::wsm_from_radiotap(&data).unwrap().to_vec();
+            (timestamp, source, wsm)
+        })
+        .collect()
 }
