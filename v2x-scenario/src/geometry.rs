@@ -113,6 +113,12 @@ impl RoadGeometry {
         }
     }
 
+    /// The length of a polyline's segments (m); 1 for a straight road, which
+    /// extends without end.
+    pub fn segments_length_m(&self) -> f64 {
+        self.segments.iter().map(|s| s.len).sum()
+    }
+
     /// Where `d = 0` is (for a polyline, its first point).
     pub fn reference(&self) -> LatLon {
         self.reference.into()

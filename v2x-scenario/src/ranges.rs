@@ -92,7 +92,11 @@ const ALONG: Range = Range::closed(-1.0e7, 1.0e7);
 const VALIDITY: Range = Range::above(0.0, 3600.0);
 const NOISE: Range = Range::closed(0.0, 1000.0);
 const INTERVAL_MS: Range = Range::closed(1.0, 60_000.0);
-const LAT: Range = Range::closed(-90.0, 90.0);
+/// A road's latitudes: the local east/north projection has no east at a
+/// pole, so a road keeps clear of them.
+const ROAD_LAT: Range = Range::closed(-85.0, 85.0);
+/// A speed limit: at least walking pace (the DSH profiles divide by it).
+const SPEED_LIMIT: Range = Range::closed(1.0, 100.0);
 const LON: Range = Range::closed(-180.0, 180.0);
 /// Speeds that must be > 0 (m/s), and gains (1/s).
 const POSITIVE_100: Range = Range::above(0.0, 100.0);
@@ -112,16 +116,16 @@ const HOUR_MS: Range = Range::closed(0.0, 3_600_000.0);
 /// Checks every numeric field of `s` against its range.
 pub fn check(s: &Scenario) -> Result<(), OutOfRange> {
     let mut c = Checker::default();
-    c.field("road.origin.lat", s.road.origin.lat, LAT);
+    c.field("road.origin.lat", s.road.origin.lat, ROAD_LAT);
     c.field("road.origin.lon", s.road.origin.lon, LON);
     c.field(
         "road.heading_deg",
         s.road.heading_deg,
         Range::closed(-360.0, 360.0),
     );
-    c.field("road.speed_limit_mps", s.road.speed_limit_mps, POSITIVE_100);
+    c.field("road.speed_limit_mps", s.road.speed_limit_mps, SPEED_LIMIT);
     for (i, [lat, lon]) in s.road.points.iter().flatten().enumerate() {
-        c.field(format!("road.points.{i}.0"), *lat, LAT);
+        c.field(format!("road.points.{i}.0"), *lat, ROAD_LAT);
         c.field(format!("road.points.{i}.1"), *lon, LON);
     }
     c.field("ego.start_m", s.ego.start_m, ALONG);

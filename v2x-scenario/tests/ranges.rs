@@ -126,3 +126,31 @@ fn link_delays_powers_and_channel_are_bounded() {
         s.link.validate().unwrap();
     }
 }
+
+/// Values each within its own range that make a run that cannot work
+/// (issue 28's audit) are refused at load, the key named: a road of no
+/// length, a road at the pole, a speed limit of 1e-9 m/s, an end behind the
+/// ego's start, a queue whose every report the agent would refuse.
+#[test]
+fn runs_that_cannot_work_are_refused_naming_the_key() {
+    for (set, key) in [
+        ("road.points=[[40.0,-83.0],[40.0,-83.0]]", "road.points"),
+        ("road.origin.lat=90", "road.origin.lat"),
+        ("road.speed_limit_mps=1e-9", "road.speed_limit_mps"),
+        ("run.end_m=-1", "run.end_m"),
+        ("queue.speed_mps=60", "queue.speed_mps"),
+        ("queue.growth_mps=-90", "queue.growth_mps"),
+    ] {
+        let err = load(set).expect_err(set);
+        let text = format!("{:#}", anyhow::Error::from(err));
+        assert!(text.contains(key), "{set}: {text}");
+    }
+    for ok in [
+        "road.points=[[40.0,-83.0],[40.01,-83.0]]",
+        "road.origin.lat=85",
+        "road.speed_limit_mps=4",
+        "queue.speed_mps=5",
+    ] {
+        load(ok).unwrap_or_else(|e| panic!("{ok}: {e}"));
+    }
+}

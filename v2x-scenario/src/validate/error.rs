@@ -192,6 +192,16 @@ pub enum ScenarioError {
     /// A bad `[link]` value.
     #[error(transparent)]
     Link(#[from] v2x_radio::config::ConfigError),
+    /// Values each in range that together make a run that cannot work.
+    #[error("{key} = {value}: {problem}")]
+    Unusable {
+        /// The key to change.
+        key: &'static str,
+        /// Its value.
+        value: f64,
+        /// Why the run cannot work with it.
+        problem: String,
+    },
     /// A numeric field outside its physical range.
     #[error(transparent)]
     OutOfRange(#[from] crate::ranges::OutOfRange),

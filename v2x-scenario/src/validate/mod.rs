@@ -118,9 +118,64 @@ impl Scenario {
         }
         self.link.validate()?;
         ranges::check(self)?;
+        self.check_usable()?;
         self.check_congestion()?;
         self.check_sumo()?;
         self.check_sumo_ego()
+    }
+
+    /// Values in range that make a run that cannot work (issue 28): a road
+    /// of no length, an end the ego has passed at its start, a scripted queue
+    /// whose every report the agent refuses as implausible (its speed over
+    /// the limit by more than 1 m/s, its growth faster than the limit:
+    /// `obu_agent::validate`).
+    fn check_usable(&self) -> Result<(), ScenarioError> {
+        let unusable = |key, value, problem: String| {
+            Err(ScenarioError::Unusable {
+                key,
+                value,
+                problem,
+            })
+        };
+        if self.road.points.is_some() {
+            let len = self.road.geometry().segments_length_m();
+            if len < 1.0 {
+                return unusable(
+                    "road.points",
+                    len,
+                    "the road is shorter than 1 m (its points coincide)".into(),
+                );
+            }
+        }
+        if let Some(end) = self.run.end_m {
+            if end <= self.ego.start_m {
+                return unusable(
+                    "run.end_m",
+                    end,
+                    format!(
+                        "not past ego.start_m ({}): the run would end before the ego drives",
+                        self.ego.start_m
+                    ),
+                );
+            }
+        }
+        let v_lim = self.road.speed_limit_mps;
+        if self.queue.speed_mps > v_lim + 1.0 {
+            return unusable(
+                "queue.speed_mps",
+                self.queue.speed_mps,
+                format!("over road.speed_limit_mps ({v_lim}) + 1 m/s: the agent refuses every such report as implausible"),
+            );
+        }
+        let g = self.queue.growth_mps;
+        if g.abs() > v_lim {
+            return unusable(
+                "queue.growth_mps",
+                g,
+                format!("faster than road.speed_limit_mps ({v_lim}): the agent refuses every such report as implausible"),
+            );
+        }
+        Ok(())
     }
 
     /// J2945/1 reads the channel busy ratio and the density of the cars
