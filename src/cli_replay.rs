@@ -11,8 +11,9 @@
 //!   `--position`, so that our own `obu-agent` and `rsu-emulator` receive
 //!   them through their link model.
 //!
-//! Frames from several captures are merged by capture time (stable: ties in
-//! the order given). Each is sent at `start + (t - t0) / speed` on the
+//! Frames from several captures are merged by capture time (ties in the
+//! order given), read a frame at a time. Each is sent its captured gap
+//! after the one before, over `speed` and at most `--max-gap`, on the
 //! monotonic clock: a sleep to just before, then a spin, so the spacing is
 //! kept to well under a millisecond. Frames that hold no WSM are counted
 //! and skipped.
@@ -64,9 +65,16 @@ pub struct ReplayArgs {
     /// or `multicast` (our link frames on `--group`/`--port`).
     #[arg(long = "to", required = true, value_name = "SINK|multicast")]
     pub to: Vec<Target>,
-    /// Replay this many times faster than captured (2: half the spacing).
+    /// Replay this many times faster than captured (2: half the spacing;
+    /// 0.001 to 1,000,000).
     #[arg(long, default_value_t = 1.0)]
     pub speed: f64,
+    /// Longest wait between two frames, wall seconds after `--speed` (0.001
+    /// to 3600): a longer gap in the capture (a pause, captures of
+    /// different days merged) is shortened to this and counted
+    /// (`gaps_shortened`), so a replay never sits idle for hours.
+    #[arg(long, value_name = "SECONDS", default_value_t = 5.0)]
+    pub max_gap: f64,
     /// Only the first N frames (after merging).
     #[arg(long, value_name = "N")]
     pub limit: Option<usize>,
@@ -97,42 +105,169 @@ struct Frame {
     wsm: Vec<u8>,
 }
 
-/// The WSMs of `path`, and how many frames held none.
-fn read_capture(path: &std::path::Path) -> anyhow::Result<(Vec<Frame>, u64)> {
-    let file =
-        std::fs::File::open(path).with_context(|| format!("cannot open {}", path.display()))?;
-    let mut reader =
-        PcapReader::new(file).with_context(|| format!("{}: not a pcap", path.display()))?;
-    let link = reader.header().datalink;
-    if link != DataLink::IEEE802_11_RADIOTAP {
-        bail!(
-            "{}: link type {link:?}; replay reads radiotap + 802.11 captures (DLT 127)",
-            path.display()
-        );
-    }
-    let (mut frames, mut skipped) = (Vec::new(), 0);
-    while let Some(packet) = reader.next_packet() {
-        let packet = packet.with_context(|| format!("{}: truncated", path.display()))?;
-        let data = &packet.data;
-        let Ok(wsm) = v2x_io::pcap::wsm_from_radiotap(data) else {
-            skipped += 1;
-            continue;
-        };
-        // 802.11 addr2 (the transmitter) after the radiotap header.
-        let rt = data
-            .get(2..4)
-            .map_or(0, |b| usize::from(u16::from_le_bytes([b[0], b[1]])));
-        let mut source = [0u8; 6];
-        if let Some(mac) = data.get(rt + 10..rt + 16) {
-            source.copy_from_slice(mac);
+/// One capture read a frame at a time (a capture is never loaded whole).
+struct Capture {
+    path: PathBuf,
+    reader: PcapReader<std::fs::File>,
+    /// Its next WSM, if any.
+    next: Option<Frame>,
+    /// Time of the last frame taken (to count frames out of time order).
+    last: Duration,
+}
+
+/// What the captures held besides their WSMs.
+#[derive(Debug, Default)]
+struct ReadStats {
+    skipped_not_wsm: u64,
+    /// Frames earlier than the one before them in their capture: sent at
+    /// once, in file order.
+    out_of_order: u64,
+    /// Captures that ended in a record cut short (a capture whose writer was
+    /// killed): read up to it.
+    truncated: u64,
+}
+
+impl Capture {
+    fn open(path: &std::path::Path) -> anyhow::Result<Self> {
+        let file =
+            std::fs::File::open(path).with_context(|| format!("cannot open {}", path.display()))?;
+        let reader =
+            PcapReader::new(file).with_context(|| format!("{}: not a pcap", path.display()))?;
+        let link = reader.header().datalink;
+        if link != DataLink::IEEE802_11_RADIOTAP {
+            bail!(
+                "{}: link type {link:?}; replay reads radiotap + 802.11 captures (DLT 127)",
+                path.display()
+            );
         }
-        frames.push(Frame {
-            time: packet.timestamp,
-            source,
-            wsm: wsm.to_vec(),
-        });
+        Ok(Capture {
+            path: path.to_owned(),
+            reader,
+            next: None,
+            last: Duration::ZERO,
+        })
     }
-    Ok((frames, skipped))
+
+    /// Reads up to the next WSM (`self.next`), counting what is skipped.
+    fn advance(&mut self, stats: &mut ReadStats) {
+        self.next = None;
+        while let Some(packet) = self.reader.next_packet() {
+            let Ok(packet) = packet else {
+                tracing::warn!(capture = %self.path.display(), "record cut short: the capture ends there");
+                stats.truncated += 1;
+                return;
+            };
+            let data = &packet.data;
+            let Ok(wsm) = v2x_io::pcap::wsm_from_radiotap(data) else {
+                stats.skipped_not_wsm += 1;
+                continue;
+            };
+            // 802.11 addr2 (the transmitter) after the radiotap header.
+            let rt = data
+                .get(2..4)
+                .map_or(0, |b| usize::from(u16::from_le_bytes([b[0], b[1]])));
+            let mut source = [0u8; 6];
+            if let Some(mac) = data.get(rt + 10..rt + 16) {
+                source.copy_from_slice(mac);
+            }
+            self.next = Some(Frame {
+                time: packet.timestamp,
+                source,
+                wsm: wsm.to_vec(),
+            });
+            return;
+        }
+    }
+}
+
+/// The captures merged by time, one frame at a time: the earliest next frame
+/// of any capture, ties in the order the captures were given (so a merge of
+/// time-ordered captures is their stable sort by time).
+struct Merged {
+    captures: Vec<Capture>,
+    stats: ReadStats,
+}
+
+impl Merged {
+    fn open(paths: &[PathBuf]) -> anyhow::Result<Self> {
+        let mut stats = ReadStats::default();
+        let mut captures = Vec::with_capacity(paths.len());
+        for path in paths {
+            let mut c = Capture::open(path)?;
+            c.advance(&mut stats);
+            captures.push(c);
+        }
+        Ok(Merged { captures, stats })
+    }
+}
+
+impl Iterator for Merged {
+    type Item = Frame;
+
+    fn next(&mut self) -> Option<Frame> {
+        let k = self
+            .captures
+            .iter()
+            .enumerate()
+            .filter_map(|(k, c)| c.next.as_ref().map(|f| (f.time, k)))
+            .min()?
+            .1;
+        let c = &mut self.captures[k];
+        let frame = c.next.take()?;
+        if frame.time < c.last {
+            self.stats.out_of_order += 1;
+        }
+        c.last = c.last.max(frame.time);
+        c.advance(&mut self.stats);
+        Some(frame)
+    }
+}
+
+/// How late frames went out, µs: exact to 1 µs below 100 ms, to 1 ms above
+/// (fixed memory however long the replay).
+struct Lateness {
+    fine: Vec<u64>,
+    coarse: std::collections::BTreeMap<u64, u64>,
+    n: u64,
+    max: u64,
+}
+
+impl Lateness {
+    const FINE_US: u64 = 100_000;
+
+    fn new() -> Self {
+        Lateness {
+            fine: vec![0; Self::FINE_US as usize],
+            coarse: Default::default(),
+            n: 0,
+            max: 0,
+        }
+    }
+
+    fn add(&mut self, us: u64) {
+        self.n += 1;
+        self.max = self.max.max(us);
+        match self.fine.get_mut(us as usize) {
+            Some(c) => *c += 1,
+            None => *self.coarse.entry(us / 1000 * 1000).or_default() += 1,
+        }
+    }
+
+    /// The `p` percentile ([`v2x_node::counts::percentile_rank`]'s rank).
+    fn percentile(&self, p: f64) -> u64 {
+        let Some(rank) = v2x_node::counts::percentile_rank(self.n, p) else {
+            return 0;
+        };
+        let mut seen = 0;
+        let fine = self.fine.iter().enumerate().map(|(us, c)| (us as u64, *c));
+        for (us, count) in fine.chain(self.coarse.iter().map(|(us, c)| (*us, *c))) {
+            seen += count;
+            if seen > rank {
+                return us;
+            }
+        }
+        self.max
+    }
 }
 
 fn parse_position(s: &str) -> anyhow::Result<GeoPos> {
@@ -175,6 +310,12 @@ struct Report {
     skipped_not_wsm: u64,
     unparsed: u64,
     speed: f64,
+    /// Gaps longer than `--max-gap`, shortened to it.
+    gaps_shortened: u64,
+    /// Frames earlier than the one before them in their own capture.
+    out_of_order: u64,
+    /// Captures that ended in a record cut short.
+    truncated_captures: u64,
     duration_s: f64,
     /// How late each frame went out against its schedule, µs.
     late_us_p50: u64,
@@ -196,21 +337,20 @@ fn wait_until(at: Instant) {
 
 /// Runs `v2x replay`.
 pub fn replay_cmd(args: ReplayArgs) -> anyhow::Result<ExitCode> {
-    if !(args.speed.is_finite() && args.speed > 0.0 && args.speed <= 1.0e6) {
-        bail!("--speed must be a positive number, got {}", args.speed);
+    if !(args.speed.is_finite() && (1.0e-3..=1.0e6).contains(&args.speed)) {
+        bail!(
+            "--speed must be a number in [0.001, 1000000], got {}",
+            args.speed
+        );
     }
-    let mut frames = Vec::new();
-    let mut skipped = 0;
-    for path in &args.pcaps {
-        let (f, s) = read_capture(path)?;
-        frames.extend(f);
-        skipped += s;
+    if !(args.max_gap.is_finite() && (1.0e-3..=3600.0).contains(&args.max_gap)) {
+        bail!(
+            "--max-gap must be a number of seconds in [0.001, 3600], got {}",
+            args.max_gap
+        );
     }
-    // Stable: ties keep the order given.
-    frames.sort_by_key(|f| f.time);
-    if let Some(n) = args.limit {
-        frames.truncate(n);
-    }
+    let max_gap = Duration::from_secs_f64(args.max_gap);
+    let mut merged = Merged::open(&args.pcaps)?;
     let mut sinks = Vec::new();
     let mut multicast = None;
     for target in &args.to {
@@ -242,14 +382,27 @@ pub fn replay_cmd(args: ReplayArgs) -> anyhow::Result<ExitCode> {
     });
     let mut seqs: std::collections::HashMap<NodeId, u32> = Default::default();
     let mut buf = Vec::with_capacity(2048);
-    let mut late = Vec::with_capacity(frames.len());
-    let mut unparsed = 0;
-    let t0 = frames.first().map_or(Duration::ZERO, |f| f.time);
+    let mut late = Lateness::new();
+    let (mut unparsed, mut frames, mut gaps_shortened) = (0, 0usize, 0u64);
     let start = Instant::now() + Duration::from_millis(20);
-    for frame in &frames {
-        let due = start + frame.time.saturating_sub(t0).div_f64(args.speed);
+    // The schedule: each frame its captured gap after the one before, over
+    // `--speed`, at most `--max-gap`.
+    let (mut due, mut previous) = (start, None);
+    while let Some(frame) = merged.next() {
+        if args.limit.is_some_and(|n| frames >= n) {
+            break;
+        }
+        frames += 1;
+        if let Some(prev) = previous {
+            let gap = frame.time.saturating_sub(prev).div_f64(args.speed);
+            if gap > max_gap {
+                gaps_shortened += 1;
+            }
+            due += gap.min(max_gap);
+        }
+        previous = Some(frame.time);
         wait_until(due);
-        late.push(Instant::now().saturating_duration_since(due).as_micros() as u64);
+        late.add(Instant::now().saturating_duration_since(due).as_micros() as u64);
         match wsm_parts(&frame.wsm) {
             Ok(parts) => {
                 for sink in &mut sinks {
@@ -289,22 +442,18 @@ pub fn replay_cmd(args: ReplayArgs) -> anyhow::Result<ExitCode> {
         }
     }
     let duration_s = start.elapsed().as_secs_f64();
-    let mut sorted = late.clone();
-    sorted.sort_unstable();
-    let pct = |p: f64| {
-        v2x_node::counts::percentile_rank(sorted.len() as u64, p)
-            .and_then(|r| sorted.get(r as usize).copied())
-            .unwrap_or(0)
-    };
     let report = Report {
-        frames: frames.len(),
-        skipped_not_wsm: skipped,
+        frames,
+        skipped_not_wsm: merged.stats.skipped_not_wsm,
         unparsed,
         speed: args.speed,
+        gaps_shortened,
+        out_of_order: merged.stats.out_of_order,
+        truncated_captures: merged.stats.truncated,
         duration_s,
-        late_us_p50: pct(50.0),
-        late_us_p99: pct(99.0),
-        late_us_max: sorted.last().copied().unwrap_or(0),
+        late_us_p50: late.percentile(50.0),
+        late_us_p99: late.percentile(99.0),
+        late_us_max: late.max,
         sinks: sinks.iter_mut().map(Sink::stats).collect(),
         multicast: mstats,
     };

@@ -236,3 +236,82 @@ fn replay_refuses_what_is_not_a_radiotap_capture() {
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
 }
+
+/// A capture with an hour between two frames and a last record cut short
+/// (a writer killed mid-record): the hour is shortened to `--max-gap` and
+/// counted, the cut record ends the capture and is counted, and absurd
+/// `--speed` and `--max-gap` values are refused before anything is sent.
+#[test]
+fn replay_shortens_long_gaps_and_reads_up_to_a_cut_record() {
+    use pcap_file::pcap::{PcapPacket, PcapReader, PcapWriter};
+    let src = std::fs::File::open(root().join("pcaps/rsu-1.pcap")).unwrap();
+    let mut reader = PcapReader::new(src).unwrap();
+    let header = reader.header();
+    let mut packets = Vec::new();
+    while let Some(p) = reader.next_packet() {
+        packets.push(p.unwrap().into_owned());
+        if packets.len() == 2 {
+            break;
+        }
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("gap.pcap");
+    {
+        let mut w = PcapWriter::with_header(std::fs::File::create(&path).unwrap(), header).unwrap();
+        let t0 = packets[0].timestamp;
+        for (i, p) in packets.iter().enumerate() {
+            let at = t0 + Duration::from_secs(3600 * i as u64);
+            w.write_packet(&PcapPacket::new(at, p.orig_len, &p.data))
+                .unwrap();
+        }
+    }
+    // A third record whose header promises more octets than follow.
+    let mut bytes = std::fs::read(&path).unwrap();
+    let whole = bytes.len();
+    let third = &std::fs::read(root().join("pcaps/rsu-1.pcap")).unwrap()[24..24 + 16 + 10];
+    bytes.extend_from_slice(third);
+    assert!(bytes.len() > whole);
+    std::fs::write(&path, &bytes).unwrap();
+
+    let sink = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    let to = format!("wsmp:{}", sink.local_addr().unwrap());
+    let started = std::time::Instant::now();
+    let out = v2x()
+        .arg("replay")
+        .arg(&path)
+        .args(["--to", &to, "--max-gap", "0.2"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        started.elapsed() < Duration::from_secs(30),
+        "the hour was waited out"
+    );
+    let report: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(report["frames"], 2, "{report}");
+    assert_eq!(report["gaps_shortened"], 1, "{report}");
+    assert_eq!(report["truncated_captures"], 1, "{report}");
+    assert!(report["duration_s"].as_f64().unwrap() < 5.0, "{report}");
+
+    for bad in [
+        ["--speed", "1e-300"],
+        ["--speed", "inf"],
+        ["--max-gap", "0"],
+        ["--max-gap", "1e9"],
+    ] {
+        let out = v2x()
+            .arg("replay")
+            .arg(&path)
+            .args(["--to", &to])
+            .args(bad)
+            .output()
+            .unwrap();
+        assert!(!out.status.success(), "{bad:?} accepted");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(bad[0]), "{bad:?}: {err}");
+    }
+}
