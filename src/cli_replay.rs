@@ -388,7 +388,7 @@ pub fn replay_cmd(args: ReplayArgs) -> anyhow::Result<ExitCode> {
     // The schedule: each frame its captured gap after the one before, over
     // `--speed`, at most `--max-gap`.
     let (mut due, mut previous) = (start, None);
-    while let Some(frame) = merged.next() {
+    for frame in merged.by_ref() {
         if args.limit.is_some_and(|n| frames >= n) {
             break;
         }
