@@ -95,7 +95,9 @@ impl Client {
         }
     }
 
-    /// Bounds each reply by `timeout` (default [`DEFAULT_TIMEOUT`]).
+    /// Bounds each reply by `timeout` (default [`DEFAULT_TIMEOUT`]): the
+    /// whole reply, not each read, so a peer that trickles octets cannot
+    /// stretch one exchange without end.
     pub fn set_timeout(&mut self, timeout: Duration) -> Result<(), ClientError> {
         self.stream.set_read_timeout(Some(timeout))?;
         self.stream.set_write_timeout(Some(timeout))?;
@@ -138,21 +140,37 @@ impl Client {
         if let Some(rec) = &mut self.recording {
             rec.push((Direction::Sent, out));
         }
+        let deadline = Instant::now() + self.timeout;
         let mut header = [0u8; 4];
-        self.stream
-            .read_exact(&mut header)
-            .map_err(|e| self.io(e))?;
+        self.read_by(&mut header, deadline)?;
         let len = message::message_len(header)?;
         let mut msg = vec![0u8; len];
         msg[..4].copy_from_slice(&header);
-        self.stream
-            .read_exact(&mut msg[4..])
-            .map_err(|e| self.io(e))?;
+        self.read_by(&mut msg[4..], deadline)?;
         let responses = message::decode(requests, &msg[4..]);
         if let Some(rec) = &mut self.recording {
             rec.push((Direction::Received, msg));
         }
         Ok(responses?)
+    }
+
+    /// Fills `buf` from the stream by `deadline`, each read's timeout what
+    /// is left of it.
+    fn read_by(&mut self, mut buf: &mut [u8], deadline: Instant) -> Result<(), ClientError> {
+        while !buf.is_empty() {
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                return Err(ClientError::Timeout(self.timeout));
+            }
+            self.stream.set_read_timeout(Some(left))?;
+            match self.stream.read(buf) {
+                Ok(0) => return Err(ClientError::Closed),
+                Ok(n) => buf = &mut buf[n..],
+                Err(e) if e.kind() == io::ErrorKind::Interrupted => {}
+                Err(e) => return Err(self.io(e)),
+            }
+        }
+        Ok(())
     }
 
     /// Sends one request.

@@ -368,7 +368,9 @@ fn decode_subscription(id: u8, mut c: Reader<'_>) -> Result<SubscriptionResult, 
         let value = if status == RTYPE_OK {
             Ok(value)
         } else {
-            Err(value.as_str().unwrap_or("(no description)").to_string())
+            Err(cut_text(
+                value.as_str().unwrap_or("(no description)").to_string(),
+            ))
         };
         vars.push(VarResult { var, value });
     }
@@ -378,6 +380,26 @@ fn decode_subscription(id: u8, mut c: Reader<'_>) -> Result<SubscriptionResult, 
         object,
         vars,
     })
+}
+
+/// The longest text of SUMO's kept in an error (octets): a description can
+/// be as long as a message (64 MiB), and an error prints it.
+pub const MAX_ERROR_TEXT: usize = 512;
+
+/// `text` cut to [`MAX_ERROR_TEXT`] octets at a character boundary, saying
+/// how much was cut.
+fn cut_text(mut text: String) -> String {
+    if text.len() <= MAX_ERROR_TEXT {
+        return text;
+    }
+    let total = text.len();
+    let mut end = MAX_ERROR_TEXT;
+    while !text.is_char_boundary(end) {
+        end -= 1;
+    }
+    text.truncate(end);
+    text.push_str(&format!("... ({} of {total} octets cut)", total - end));
+    text
 }
 
 fn finished(r: &Reader<'_>, what: &'static str) -> Result<(), DecodeError> {
@@ -399,7 +421,7 @@ fn decode_one(request: &Request, r: &mut Reader<'_>) -> Result<Response, Respons
     let command = request.command_id();
     let mut status = expect_command(r, command)?;
     let result = status.u8("status result")?;
-    let description = status.string("status description")?;
+    let description = cut_text(status.string("status description")?);
     finished(&status, "status")?;
     if result != RTYPE_OK {
         return Err(ResponseError::Status {
