@@ -379,6 +379,10 @@ fn a_killed_agent_leaves_its_outputs_so_far() {
             serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap())
                 .unwrap();
         assert!(m["messages"]["bsm_sent"].as_u64().unwrap() > 100, "{m:#}");
+        // A checkpoint says it is one, and up to when.
+        assert_eq!(m["partial"], true, "{m:#}");
+        let until = m["partial_until_s"].as_f64().unwrap();
+        assert!(until > 10.0 && until < 60.0, "{until}");
     });
 }
 

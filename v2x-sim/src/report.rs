@@ -119,6 +119,14 @@ pub struct RunReport {
     /// everything else is the run up to then.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub stopped: Option<String>,
+    /// `true` in a report written while the run goes on (an emulator
+    /// process's checkpoint): the run is not over, and everything in the
+    /// report covers it up to `partial_until_s`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub partial: Option<bool>,
+    /// The scenario time (s) a partial report covers up to.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub partial_until_s: Option<f64>,
 }
 
 impl RunReport {
@@ -135,6 +143,8 @@ impl RunReport {
             traffic: None,
             background: None,
             stopped: None,
+            partial: None,
+            partial_until_s: None,
         }
     }
 

@@ -75,6 +75,8 @@ fn run() -> anyhow::Result<()> {
         let (metrics, _, messages) = node.finish();
         let partial = RunReport {
             messages: Some(messages),
+            partial: Some(true),
+            partial_until_s: Some(node.samples().last().map_or(0.0, |s| s.t_s)),
             ..RunReport::metrics_only(metrics)
         };
         if let Err(e) = write_outputs(&out, node, &partial) {
