@@ -8,15 +8,49 @@ use v2x_node::node::dbm_i8;
 use v2x_node::{Instant, Transmit};
 use v2x_security::CertInfo;
 
-use crate::ifm::{self, IfmError, IfmRequest, Payload};
+use std::net::IpAddr;
+
+use crate::ifm::{self, IfmError, IfmPolicy, IfmRefusal, IfmRequest, Payload};
 use crate::node::SenderNode;
 
 impl SenderNode {
-    /// Handles one Immediate Forward datagram: parses it
-    /// ([`ifm::parse_ifm`]) and queues its transmission
-    /// ([`Self::immediate_forward`]); a refusal is counted under its reason
-    /// and logged on one line naming the field.
-    pub fn handle_ifm(&mut self, now: Instant, datagram: &[u8]) -> Result<(), IfmError> {
+    /// Who may send it Immediate Forward datagrams, and how fast
+    /// (`--ifm-allow`, `--ifm-rate-per-source`, `--ifm-rate-total`; by
+    /// default loopback only, at [`ifm::DEFAULT_RATE_PER_SOURCE`] and
+    /// [`ifm::DEFAULT_RATE_TOTAL`]).
+    pub fn with_ifm_policy(mut self, policy: IfmPolicy) -> Self {
+        self.ifm_guard = ifm::IfmGuard::new(policy);
+        self
+    }
+
+    /// Handles one Immediate Forward datagram from `from`: admits its
+    /// source ([`ifm::IfmGuard::admit`]: allowed, within its rate; else it
+    /// is not parsed at all), parses it ([`ifm::parse_ifm`]) and queues its
+    /// transmission ([`Self::immediate_forward`]); a refusal is counted
+    /// under its reason and logged on one line naming the field (source
+    /// and rate refusals only at the 1st, 2nd, 4th, 8th ... of each, so a
+    /// flood does not flood the log).
+    pub fn handle_ifm(
+        &mut self,
+        now: Instant,
+        from: IpAddr,
+        datagram: &[u8],
+    ) -> Result<(), IfmError> {
+        let admitted = self.ifm_guard.admit(now, from);
+        self.stats.ifm.sources_evicted = self.ifm_guard.evicted();
+        if let Err(refusal) = admitted {
+            self.stats.ifm.received += 1;
+            let e = match refusal {
+                IfmRefusal::SourceNotAllowed => IfmError::SourceNotAllowed(from),
+                IfmRefusal::RateLimitedSource => IfmError::RateLimitedSource(from),
+                _ => IfmError::RateLimitedTotal,
+            };
+            self.stats.ifm.refused.add(refusal);
+            if self.stats.ifm.refused.get(refusal).is_power_of_two() {
+                self.log_refusal(&e);
+            }
+            return Err(e);
+        }
         match ifm::parse_ifm(datagram) {
             Ok(request) => self.immediate_forward(now, &request),
             Err(e) => {
@@ -61,9 +95,14 @@ impl SenderNode {
 
     fn refuse_ifm(&mut self, e: &IfmError) {
         self.stats.ifm.refused.add(e.refusal());
+        self.log_refusal(e);
+    }
+
+    fn log_refusal(&self, e: &IfmError) {
         tracing::warn!(
             node = self.id.0,
             reason = %e.name(),
+            count = self.stats.ifm.refused.get(e.refusal()),
             field = e.field().map_or("-", |f| f.key()),
             error = %e,
             "immediate forward datagram refused"

@@ -62,6 +62,8 @@ pub struct SenderNode {
     pub(crate) detect_from_loops: bool,
     /// With its (position, speed) error distributions.
     pub(crate) camera: Option<(Camera, Normal<f64>, Normal<f64>)>,
+    /// Who may use its Immediate Forward input, and how fast.
+    pub(crate) ifm_guard: crate::ifm::IfmGuard,
 }
 
 /// A step of the sender's own clock (the one that stamps its messages'
@@ -141,6 +143,7 @@ impl SenderNode {
                 let n = |sd: f64| Normal::new(0.0, sd.max(0.0)).expect("a finite error");
                 (c, n(c.position_error_m), n(c.speed_error_mps))
             }),
+            ifm_guard: crate::ifm::IfmGuard::default(),
             road: p.road,
             truth: p.truth,
             tx_power_dbm: p.tx_power_dbm,

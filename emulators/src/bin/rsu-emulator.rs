@@ -40,9 +40,40 @@ struct Args {
     clock_step_at_s: f64,
     /// Accept RSU 4.1 Immediate Forward datagrams (V2X Hub's
     /// ImmediateForwardPlugin; the RSU's port is 1516) on this UDP address,
-    /// and broadcast each payload once on the emulated link.
+    /// and broadcast each payload once on the emulated link. Only from
+    /// `--ifm-allow` sources, within the rate limits, and only J2735
+    /// MessageFrames of the `Type=` and a PSID of that type.
     #[arg(long, value_name = "ADDR:PORT")]
     ifm_listen: Option<std::net::SocketAddr>,
+    /// Immediate Forward: accept datagrams only from this source prefix
+    /// (ADDR/LEN or ADDR; repeatable). Default: loopback only (127.0.0.0/8
+    /// and ::1); others are counted as `source_not_allowed` and dropped
+    /// unparsed.
+    #[arg(long, value_name = "CIDR", requires = "ifm_listen")]
+    ifm_allow: Vec<rsu_emulator::ifm::Cidr>,
+    /// Immediate Forward: datagrams/s from one source, with a burst of as
+    /// many (1-100000; excess counted as `rate_limited_source`). The
+    /// default, 100, is ten times the fastest rate V2X Hub's
+    /// ImmediateForwardPlugin sends (SPaT at 10 Hz; MAP and TIM about 1 Hz).
+    #[arg(
+        long,
+        value_name = "N",
+        requires = "ifm_listen",
+        default_value_t = rsu_emulator::ifm::DEFAULT_RATE_PER_SOURCE,
+        value_parser = clap::value_parser!(u32).range(1..=i64::from(rsu_emulator::ifm::MAX_RATE))
+    )]
+    ifm_rate_per_source: u32,
+    /// Immediate Forward: datagrams/s from all sources together, with a
+    /// burst of as many (1-100000; excess counted as `rate_limited_total`).
+    /// The default, 400, is a few V2X Hubs at full rate.
+    #[arg(
+        long,
+        value_name = "N",
+        requires = "ifm_listen",
+        default_value_t = rsu_emulator::ifm::DEFAULT_RATE_TOTAL,
+        value_parser = clap::value_parser!(u32).range(1..=i64::from(rsu_emulator::ifm::MAX_RATE))
+    )]
+    ifm_rate_total: u32,
     #[command(flatten)]
     common: CommonArgs,
 }
@@ -87,14 +118,30 @@ fn run() -> anyhow::Result<()> {
     tracing::info!(node = node.id().0, role = ?args.role, group = %args.common.group, port = args.common.port, "starting");
     let extra = match args.ifm_listen {
         Some(addr) => {
+            let mut policy = rsu_emulator::ifm::IfmPolicy {
+                rate_per_source: args.ifm_rate_per_source,
+                rate_total: args.ifm_rate_total,
+                ..Default::default()
+            };
+            if !args.ifm_allow.is_empty() {
+                policy.allow = args.ifm_allow.clone();
+            }
+            let allow: Vec<String> = policy.allow.iter().map(ToString::to_string).collect();
+            tracing::info!(
+                allow = %allow.join(","),
+                rate_per_source = policy.rate_per_source,
+                rate_total = policy.rate_total,
+                "immediate forward: policy"
+            );
+            node = node.with_ifm_policy(policy);
             let socket = std::net::UdpSocket::bind(addr)
                 .with_context(|| format!("--ifm-listen {addr}: cannot bind"))?;
             tracing::info!(addr = %socket.local_addr()?, "immediate forward: listening");
             Some(v2x_io::driver::ExtraInput {
                 socket,
-                handle: Box::new(|node: &mut SenderNode, now, datagram: &[u8], _from| {
+                handle: Box::new(|node: &mut SenderNode, now, datagram: &[u8], from| {
                     // Refusals are counted and logged by the node.
-                    let _ = node.handle_ifm(now, datagram);
+                    let _ = node.handle_ifm(now, from.ip(), datagram);
                 }),
             })
         }

@@ -3,11 +3,14 @@
 //! input's counters ([`IfmStats`]).
 
 use std::borrow::Cow;
+use std::net::IpAddr;
 
 use v2x_node::CounterKey;
 
-/// The largest datagram accepted, octets.
-pub const MAX_DATAGRAM: usize = 1400;
+/// The largest datagram read, octets: a sanity bound on the text, above
+/// any datagram whose payload fits a WSM (hex doubles it: 1,400 octets are
+/// 2,800 characters). What goes on the air is bounded by [`MAX_WSM`].
+pub const MAX_DATAGRAM: usize = 4096;
 
 /// The largest WSM the RSU forwards, octets (IEEE 1609.3's default
 /// WsmMaxLength).
@@ -113,6 +116,14 @@ pub struct IfmStats {
     pub forwarded: u64,
     /// Refused, by reason.
     pub refused: v2x_node::Counts<IfmRefusal>,
+    /// Sources dropped from the rate limiter's bounded table to make room
+    /// for new ones (absent when none were).
+    #[serde(skip_serializing_if = "is_zero")]
+    pub sources_evicted: u64,
+}
+
+fn is_zero(n: &u64) -> bool {
+    *n == 0
 }
 
 impl IfmStats {
@@ -126,6 +137,15 @@ impl IfmStats {
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[non_exhaustive]
 pub enum IfmError {
+    /// From a source outside `--ifm-allow`; not parsed.
+    #[error("source {0} is not in --ifm-allow")]
+    SourceNotAllowed(IpAddr),
+    /// Over `--ifm-rate-per-source`; not parsed.
+    #[error("source {0} is over --ifm-rate-per-source")]
+    RateLimitedSource(IpAddr),
+    /// Over `--ifm-rate-total`; not parsed.
+    #[error("over --ifm-rate-total")]
+    RateLimitedTotal,
     /// Longer than [`MAX_DATAGRAM`].
     #[error("datagram of {0} octets is over the {MAX_DATAGRAM}-octet limit")]
     Oversize(usize),
@@ -176,6 +196,30 @@ pub enum IfmError {
     /// `Encryption=True`.
     #[error("Encryption: True is not supported")]
     EncryptionUnsupported,
+    /// A `Type` this RSU does not forward ([`super::MSG_TYPES`]).
+    #[error("Type: {0:?} is not a message type this RSU forwards")]
+    UnknownType(String),
+    /// A PSID that is not one of the `Type`'s.
+    #[error("PSID: {psid:#x} is not a PSID of Type {msg_type}")]
+    PsidNotForType {
+        /// The type.
+        msg_type: &'static str,
+        /// The PSID.
+        psid: u32,
+    },
+    /// The MessageFrame's messageId is not the `Type`'s.
+    #[error("Payload: messageId {found} is not Type {msg_type}'s ({expected})")]
+    TypeMismatch {
+        /// The type.
+        msg_type: &'static str,
+        /// Its messageId.
+        expected: u16,
+        /// The frame's.
+        found: u16,
+    },
+    /// The MessageFrame, or the message in it, does not decode (v2x-codec).
+    #[error("Payload: the MessageFrame does not decode: {0}")]
+    UndecodableFrame(String),
     /// A PSID value that is not a valid P-encoding.
     #[error("PSID: {0:#x} is not a valid P-encoding")]
     PsidNotPEncoded(u32),
@@ -208,6 +252,20 @@ pub enum IfmError {
 /// The counter key of an [`IfmError`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub enum IfmRefusal {
+    /// `source_not_allowed`.
+    SourceNotAllowed,
+    /// `rate_limited_source`.
+    RateLimitedSource,
+    /// `rate_limited_total`.
+    RateLimitedTotal,
+    /// `unknown_type`.
+    UnknownType,
+    /// `psid_not_for_type`.
+    PsidNotForType,
+    /// `type_mismatch`.
+    TypeMismatch,
+    /// `undecodable_frame`.
+    UndecodableFrame,
     /// `oversize`.
     Oversize,
     /// `not_ascii`.
@@ -251,6 +309,13 @@ pub enum IfmRefusal {
 impl CounterKey for IfmRefusal {
     fn name(&self) -> Cow<'static, str> {
         match self {
+            IfmRefusal::SourceNotAllowed => "source_not_allowed".into(),
+            IfmRefusal::RateLimitedSource => "rate_limited_source".into(),
+            IfmRefusal::RateLimitedTotal => "rate_limited_total".into(),
+            IfmRefusal::UnknownType => "unknown_type".into(),
+            IfmRefusal::PsidNotForType => "psid_not_for_type".into(),
+            IfmRefusal::TypeMismatch => "type_mismatch".into(),
+            IfmRefusal::UndecodableFrame => "undecodable_frame".into(),
             IfmRefusal::Oversize => "oversize".into(),
             IfmRefusal::NotAscii => "not_ascii".into(),
             IfmRefusal::MalformedLine => "malformed_line".into(),
@@ -278,6 +343,13 @@ impl IfmError {
     /// Its counter key.
     pub fn refusal(&self) -> IfmRefusal {
         match self {
+            IfmError::SourceNotAllowed(_) => IfmRefusal::SourceNotAllowed,
+            IfmError::RateLimitedSource(_) => IfmRefusal::RateLimitedSource,
+            IfmError::RateLimitedTotal => IfmRefusal::RateLimitedTotal,
+            IfmError::UnknownType(_) => IfmRefusal::UnknownType,
+            IfmError::PsidNotForType { .. } => IfmRefusal::PsidNotForType,
+            IfmError::TypeMismatch { .. } => IfmRefusal::TypeMismatch,
+            IfmError::UndecodableFrame(_) => IfmRefusal::UndecodableFrame,
             IfmError::Oversize(_) => IfmRefusal::Oversize,
             IfmError::NotAscii { .. } => IfmRefusal::NotAscii,
             IfmError::MalformedLine { .. } => IfmRefusal::MalformedLine,
@@ -313,16 +385,23 @@ impl IfmError {
             IfmError::BadValue { field, .. } => Some(*field),
             IfmError::UnsupportedVersion(_) => Some(Field::Version),
             IfmError::EncryptionUnsupported => Some(Field::Encryption),
+            IfmError::UnknownType(_) => Some(Field::Type),
             IfmError::PsidNotPEncoded(_)
+            | IfmError::PsidNotForType { .. }
             | IfmError::PsidOutOfRange(_)
             | IfmError::PsidNotPermitted(_) => Some(Field::Psid),
             IfmError::BadHex(_)
             | IfmError::OddHexLength(_)
             | IfmError::NotAMessageFrame(_)
             | IfmError::BadSpdu(_)
+            | IfmError::TypeMismatch { .. }
+            | IfmError::UndecodableFrame(_)
             | IfmError::PayloadTooLong(_) => Some(Field::Payload),
             IfmError::CannotSign => Some(Field::Signature),
-            IfmError::Oversize(_)
+            IfmError::SourceNotAllowed(_)
+            | IfmError::RateLimitedSource(_)
+            | IfmError::RateLimitedTotal
+            | IfmError::Oversize(_)
             | IfmError::NotAscii { .. }
             | IfmError::MalformedLine { .. }
             | IfmError::UnknownKey(_) => None,

@@ -14,16 +14,80 @@
 //!
 //! [`parse_ifm`] refuses anything else with an [`IfmError`], whose
 //! [`IfmError::refusal`] is the counter key ([`IfmRefusal`], stable
-//! snake_case names). The RSU relays what it does not decode, so a payload
-//! is checked only as a MessageFrame envelope ([`check_frame`]): the
-//! two-octet messageId and a UPER length that fills the payload exactly.
+//! snake_case names). `Type` must be one of [`MSG_TYPES`] and `PSID` one of
+//! that type's; the payload (a bare frame, or the one inside an SPDU) must
+//! decode as a J2735 MessageFrame with v2x-codec ([`check_frame`]: the
+//! envelope, then the message inside it for the types the codec knows)
+//! whose messageId is the type's. A payload longer than a WSM can carry is
+//! refused before it is decoded; the datagram's text is bounded only by
+//! [`MAX_DATAGRAM`] (hex doubles the payload).
+//!
+//! Before any of that, [`IfmGuard`] decides whether the datagram's source
+//! may send at all (`--ifm-allow`) and whether it is within its rate.
 
 use v2x_codec::ieee1609dot2::{self, Dot2Content};
 use v2x_codec::wsmp;
 
 mod error;
+mod guard;
 
 pub use error::{Field, IfmError, IfmRefusal, IfmStats, MAX_DATAGRAM, MAX_WSM, VERSION};
+pub use guard::{
+    Cidr, IfmGuard, IfmPolicy, DEFAULT_RATE_PER_SOURCE, DEFAULT_RATE_TOTAL, MAX_RATE, MAX_SOURCES,
+};
+
+/// A message type the RSU forwards: V2X Hub's `Type=` name, its J2735
+/// messageId and the PSIDs it may go out under (IEEE 1609.12; MAP also
+/// under the PSID V2X Hub's plugin configures for it, P-encoded
+/// `0xE0000017`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct MsgType {
+    /// `Type=`.
+    pub name: &'static str,
+    /// The MessageFrame's messageId.
+    pub message_id: u16,
+    /// The PSIDs (decoded, not P-encoded).
+    pub psids: &'static [u32],
+}
+
+/// The types [`parse_ifm`] accepts; anything else is `unknown_type`.
+pub const MSG_TYPES: [MsgType; 6] = [
+    MsgType {
+        name: "MAP",
+        message_id: 18,
+        psids: &[0x82, 0x0020_4097],
+    },
+    MsgType {
+        name: "SPAT",
+        message_id: 19,
+        psids: &[0x82],
+    },
+    MsgType {
+        name: "BSM",
+        message_id: v2x_codec::frame::ID_BSM,
+        psids: &[0x20],
+    },
+    MsgType {
+        name: "RTCM",
+        message_id: 28,
+        psids: &[0x80],
+    },
+    MsgType {
+        name: "TIM",
+        message_id: v2x_codec::frame::ID_TIM,
+        psids: &[0x83],
+    },
+    MsgType {
+        name: "PSM",
+        message_id: 32,
+        psids: &[0x27],
+    },
+];
+
+/// The [`MsgType`] named `name`.
+pub fn msg_type(name: &str) -> Option<&'static MsgType> {
+    MSG_TYPES.iter().find(|t| t.name == name)
+}
 
 /// The RSU 4.1 Immediate Forward port.
 pub const DEFAULT_PORT: u16 = 1516;
@@ -146,7 +210,14 @@ pub fn parse_ifm(datagram: &[u8]) -> Result<IfmRequest, IfmError> {
     {
         return Err(bad(Field::Type, msg_type, "1-16 letters, digits or _"));
     }
+    let ty = self::msg_type(msg_type).ok_or_else(|| IfmError::UnknownType(msg_type.to_owned()))?;
     let psid = parse_psid(get(Field::Psid))?;
+    if !ty.psids.contains(&psid) {
+        return Err(IfmError::PsidNotForType {
+            msg_type: ty.name,
+            psid,
+        });
+    }
     let priority_text = get(Field::Priority);
     let priority = priority_text
         .parse::<u8>()
@@ -178,7 +249,7 @@ pub fn parse_ifm(datagram: &[u8]) -> Result<IfmRequest, IfmError> {
         "True" => return Err(IfmError::EncryptionUnsupported),
         other => return Err(bad(Field::Encryption, other, "False")),
     }
-    let payload = parse_payload(get(Field::Payload))?;
+    let payload = parse_payload(get(Field::Payload), ty)?;
     Ok(IfmRequest {
         msg_type: msg_type.to_owned(),
         psid,
@@ -219,8 +290,14 @@ fn parse_psid(text: &str) -> Result<u32, IfmError> {
     }
 }
 
-/// `Payload=`: hex of a MessageFrame or of a signed SPDU.
-fn parse_payload(text: &str) -> Result<Payload, IfmError> {
+/// `Payload=`: hex of a MessageFrame of type `ty`, or of a signed SPDU
+/// carrying one.
+fn parse_payload(text: &str, ty: &MsgType) -> Result<Payload, IfmError> {
+    // Whatever it is, it goes into a WSM: refused before decoding when it
+    // could not fit one.
+    if text.len() / 2 > MAX_WSM {
+        return Err(IfmError::PayloadTooLong(text.len() / 2));
+    }
     if let Some(at) = text.bytes().position(|b| !b.is_ascii_hexdigit()) {
         return Err(IfmError::BadHex(at));
     }
@@ -235,15 +312,28 @@ fn parse_payload(text: &str) -> Result<Payload, IfmError> {
     if bytes.starts_with(&[ieee1609dot2::PROTOCOL_VERSION, 0x81]) {
         return match ieee1609dot2::parse(&bytes) {
             Ok(content @ Dot2Content::SignedUnverified { .. }) => {
-                check_frame(content.payload())?;
+                check_type(content.payload(), ty)?;
                 Ok(Payload::Spdu(bytes))
             }
             Ok(Dot2Content::Unsecured(_)) => Err(IfmError::BadSpdu("not signedData".into())),
             Err(e) => Err(IfmError::BadSpdu(e.to_string())),
         };
     }
-    check_frame(&bytes)?;
+    check_type(&bytes, ty)?;
     Ok(Payload::Frame(bytes))
+}
+
+/// [`check_frame`], and its messageId is `ty`'s.
+fn check_type(frame: &[u8], ty: &MsgType) -> Result<(), IfmError> {
+    let found = check_frame(frame)?;
+    if found != ty.message_id {
+        return Err(IfmError::TypeMismatch {
+            msg_type: ty.name,
+            expected: ty.message_id,
+            found,
+        });
+    }
+    Ok(())
 }
 
 fn hex_digit(c: u8) -> u8 {
@@ -254,11 +344,24 @@ fn hex_digit(c: u8) -> u8 {
     }
 }
 
-/// Checks that `frame` is a UPER MessageFrame envelope: the extension bit
-/// clear, a 15-bit messageId, a length determinant (not fragmented) and
-/// that many octets of value (at least one), filling `frame` exactly.
-/// Returns the messageId.
+/// Checks that `frame` is a UPER MessageFrame: the envelope first (the
+/// extension bit clear, a 15-bit messageId, a length determinant, not
+/// fragmented, and that many octets of value, at least one, filling `frame`
+/// exactly), then that v2x-codec decodes it, and the message inside it
+/// when the codec knows its messageId (BSM, TIM, QueueWarning,
+/// SpeedHarmonization). Returns the messageId.
 pub fn check_frame(frame: &[u8]) -> Result<u16, IfmError> {
+    let id = check_envelope(frame)?;
+    let decoded = v2x_codec::frame::decode_message_frame(frame)
+        .map_err(|e| IfmError::UndecodableFrame(e.to_string()))?;
+    if v2x_codec::frame::type_name(id).is_some() {
+        v2x_codec::frame::decode_value(id, &decoded.value)
+            .map_err(|e| IfmError::UndecodableFrame(e.to_string()))?;
+    }
+    Ok(id)
+}
+
+fn check_envelope(frame: &[u8]) -> Result<u16, IfmError> {
     let [hi, lo, rest @ ..] = frame else {
         return Err(IfmError::NotAMessageFrame("shorter than a messageId"));
     };

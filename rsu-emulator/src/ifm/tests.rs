@@ -100,8 +100,7 @@ fn signature_alt_mode_and_p_encoded_psids() {
         ("0xE0000000", 0x0020_4080),
         ("0xEFFFFFFF", wsmp::PSID_MAX),
     ] {
-        let r = parse_ifm(with("PSID", text).as_bytes()).unwrap();
-        assert_eq!(r.psid, psid, "{text}");
+        assert_eq!(parse_psid(text), Ok(psid), "{text}");
         // The same octets as the WSMP header writes for that PSID.
         let mut out = Vec::new();
         wsmp::emit_psid(psid, &mut out).unwrap();
@@ -113,31 +112,49 @@ fn signature_alt_mode_and_p_encoded_psids() {
     }
 }
 
+/// The example datagram with Type, PSID and Payload set.
+fn typed(ty: &str, psid: &str, payload: &str) -> String {
+    let mut f = fields(payload);
+    f[1].1 = ty.into();
+    f[2].1 = psid.into();
+    text(&f)
+}
+
+fn vectors(file: &str) -> Vec<String> {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/vectors");
+    std::fs::read_to_string(dir.join(file))
+        .unwrap()
+        .lines()
+        .filter(|l| !l.trim().is_empty())
+        .map(|l| l.trim().to_owned())
+        .collect()
+}
+
 #[test]
 fn real_vectors_are_message_frames() {
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/vectors");
     let mut n = 0;
-    for file in ["bsm_hex.txt", "tim_hex.txt"] {
-        let text = std::fs::read_to_string(dir.join(file)).unwrap();
-        for line in text.lines().filter(|l| !l.trim().is_empty()) {
-            let d = with("Payload", line.trim());
-            if d.len() > MAX_DATAGRAM {
-                assert_eq!(refusal(&d), "oversize");
-                continue;
-            }
+    for (file, ty, psid, id) in [
+        ("bsm_hex.txt", "BSM", "0x20", 20),
+        ("tim_hex.txt", "TIM", "0x8003", 31),
+    ] {
+        for line in vectors(file) {
+            let d = typed(ty, psid, &line);
             let r = parse_ifm(d.as_bytes()).unwrap_or_else(|e| panic!("{file}: {e}"));
-            let id = check_frame(r.payload.bytes()).unwrap();
-            assert_eq!(id, if file == "bsm_hex.txt" { 20 } else { 31 });
+            assert_eq!(check_frame(r.payload.bytes()), Ok(id));
             n += 1;
+            // Under another type's name: refused, never forwarded.
+            let other = if ty == "BSM" { "TIM" } else { "BSM" };
+            let psid = if ty == "BSM" { "0x8003" } else { "0x20" };
+            assert_eq!(refusal(&typed(other, psid, &line)), "type_mismatch");
         }
     }
     assert!(n > 300, "{n} vectors");
     // V2X Hub's own signed SPaT is an SPDU forwarded as it is; the vanetza
     // CAM is signed too, but carries no J2735 MessageFrame.
-    let signed = std::fs::read_to_string(dir.join("dot2/signed_hex.txt")).unwrap();
+    let signed = vectors("dot2/signed_hex.txt");
     let hex_of = |name: &str| {
         signed
-            .lines()
+            .iter()
             .find_map(|l| l.strip_prefix(name)?.split_whitespace().next())
             .unwrap()
             .to_owned()
@@ -145,8 +162,61 @@ fn real_vectors_are_message_frames() {
     let spat = hex_of("v2xhub-signed-spat-cert-signer ");
     let r = parse_ifm(with("Payload", &spat).as_bytes()).unwrap();
     assert!(matches!(&r.payload, Payload::Spdu(b) if b.len() == spat.len() / 2));
+    assert_eq!(refusal(&typed("MAP", "0x8002", &spat)), "type_mismatch");
     let cam = hex_of("vanetza-cam-cert-signer-vwgolf8 ");
     assert_eq!(refusal(&with("Payload", &cam)), "not_a_message_frame");
+}
+
+/// Issue 28: V2X Hub writes a 933-octet TIM as a 2,019-octet datagram; it
+/// used to be refused as oversize, though its WSM fits.
+#[test]
+fn a_933_octet_tim_in_a_2019_octet_datagram_is_accepted() {
+    let tim = vectors("tim_hex.txt")
+        .into_iter()
+        .find(|l| l.len() == 2 * 933)
+        .expect("the 933-octet TIM vector");
+    let mut f = fields(&tim);
+    f[1].1 = "TIM".into();
+    f[2].1 = "0x8003".into();
+    f[5].1 = "178".into();
+    // V2X Hub's datagram ends without a newline.
+    let d = text(&f).trim_end().to_owned();
+    assert_eq!(d.len(), 2019, "as V2X Hub writes it");
+    let r = parse_ifm(d.as_bytes()).unwrap();
+    assert_eq!(r.payload.bytes().len(), 933);
+    assert_eq!((r.msg_type.as_str(), r.psid), ("TIM", 0x83));
+    // A payload no WSM can carry is refused before it is decoded, and a
+    // datagram over the text bound without being read further.
+    let mut long = vec![0x00, 0x1F, 0x85, 0x79];
+    long.resize(4 + 0x579, 0xAB);
+    let hex: String = long.iter().map(|b| format!("{b:02X}")).collect();
+    assert_eq!(refusal(&typed("TIM", "0x8003", &hex)), "payload_too_long");
+    assert_eq!(
+        refusal(&typed("TIM", "0x8003", &"00".repeat(MAX_DATAGRAM))),
+        "oversize"
+    );
+}
+
+#[test]
+fn type_psid_and_message_must_agree() {
+    for (d, want) in [
+        // A type the RSU does not forward (QueueWarning is testMessage08).
+        (typed("QW", "0x8002", SPAT), "unknown_type"),
+        (typed("TMSG08", "0x8002", SPAT), "unknown_type"),
+        (typed("SPAT", "0x20", SPAT), "psid_not_for_type"),
+        (typed("BSM", "0x8002", SPAT), "psid_not_for_type"),
+        (typed("MAP", "0x8002", SPAT), "type_mismatch"),
+        (typed("MAP", "0xE0000017", SPAT), "type_mismatch"),
+        // TIM's envelope around a value that is no TravelerInformation.
+        (typed("TIM", "0x8003", "001F03FFFFFF"), "undecodable_frame"),
+        (typed("BSM", "0x20", "00140100"), "undecodable_frame"),
+    ] {
+        let e = parse_ifm(d.as_bytes()).expect_err(&d);
+        assert_eq!(e.name(), want, "{d:?}: {e}");
+        assert!(e.to_string().contains(e.field().unwrap().key()), "{e}");
+    }
+    assert_eq!(msg_type("SPAT").map(|t| t.message_id), Some(19));
+    assert!(MSG_TYPES.iter().all(|t| !t.psids.is_empty()));
 }
 
 #[test]
@@ -191,6 +261,7 @@ fn every_malformed_variant_has_its_reason() {
         (with("Version", "0.6"), "unsupported_version"),
         (with("Type", ""), "bad_type"),
         (with("Type", "SPAT MAP"), "bad_type"),
+        (with("Type", "FOO"), "unknown_type"),
         (with("PSID", "0xZZ"), "bad_psid"),
         (with("PSID", ""), "bad_psid"),
         (with("PSID", "0x80"), "psid_not_p_encoded"),
@@ -221,7 +292,8 @@ fn every_malformed_variant_has_its_reason() {
         (with("Payload", "0013C001"), "not_a_message_frame"),
         (with("Payload", "001300"), "not_a_message_frame"),
         (with("Payload", "03810040"), "bad_spdu"),
-        (with("Payload", &"00".repeat(700)), "oversize"),
+        (with("Payload", &"00".repeat(1401)), "payload_too_long"),
+        (with("Payload", &"00".repeat(2100)), "oversize"),
     ];
     for (d, want) in &cases {
         let e = parse_ifm(d.as_bytes()).expect_err(d);
@@ -257,4 +329,17 @@ fn refusal_names_are_stable() {
         serde_json::to_value(&stats).unwrap().to_string(),
         r#"{"forwarded":1,"received":2,"refused":{"odd_hex_length":1}}"#
     );
+    for (r, name) in [
+        (IfmRefusal::SourceNotAllowed, "source_not_allowed"),
+        (IfmRefusal::RateLimitedSource, "rate_limited_source"),
+        (IfmRefusal::RateLimitedTotal, "rate_limited_total"),
+        (IfmRefusal::UnknownType, "unknown_type"),
+        (IfmRefusal::PsidNotForType, "psid_not_for_type"),
+        (IfmRefusal::TypeMismatch, "type_mismatch"),
+        (IfmRefusal::UndecodableFrame, "undecodable_frame"),
+    ] {
+        assert_eq!(r.name(), name);
+    }
+    stats.sources_evicted = 3;
+    assert_eq!(serde_json::to_value(&stats).unwrap()["sources_evicted"], 3);
 }
