@@ -218,7 +218,14 @@ fn rsu_forwards_v2x_hub_immediate_forward_datagrams() {
                 ok.replace("Encryption=False", "Encryption=True").into(),
                 "encryption_unsupported",
             ),
-            (ok.replace(SPAT, &"00".repeat(800)).into(), "oversize"),
+            (ok.replace(SPAT, &"00".repeat(2100)).into(), "oversize"),
+            (ok.replace("Type=SPAT", "Type=QW").into(), "unknown_type"),
+            (
+                ok.replace("Type=SPAT", "Type=TIM")
+                    .replace("0x8002", "0x8003")
+                    .into(),
+                "type_mismatch",
+            ),
             (
                 ok.replace("Type=SPAT", "Type=SPAT\u{00e9}").into(),
                 "not_ascii",
@@ -351,4 +358,92 @@ fn rsu_forwards_v2x_hub_immediate_forward_datagrams() {
             "the RSU's own broadcasts went on: {own_frames}"
         );
     });
+}
+
+/// Issue 28: `--ifm-listen` signed whatever any UDP sender handed it. Now,
+/// with the default `--ifm-allow` (loopback only), a datagram from another
+/// address of the host is counted as `source_not_allowed` and nothing of it
+/// goes on the air; from loopback, a burst beyond `--ifm-rate-per-source`
+/// is counted as `rate_limited_source`.
+#[test]
+fn rsu_refuses_immediate_forward_from_elsewhere_and_beyond_its_rate() {
+    in_netns(
+        "rsu_refuses_immediate_forward_from_elsewhere_and_beyond_its_rate",
+        || {
+            // A second address on the namespace's own loopback interface:
+            // "elsewhere" without leaving the namespace.
+            let st = Command::new("ip")
+                .args(["addr", "add", "10.77.0.1/32", "dev", "lo"])
+                .status()
+                .expect("ip must be installed");
+            assert!(st.success(), "ip addr add: {st}");
+            let dir = tempfile::tempdir().unwrap();
+            let dir = dir.path();
+            let port = free_port();
+            let log = dir.join("rsu.log");
+            let child = Command::new(sibling_bin("rsu-emulator"))
+                .current_dir(root())
+                .args(["--role", "rsu", "--scenario", "scenarios/quick.toml"])
+                .args(["--set", "run.duration_s=4"])
+                .args(["--ifm-listen", &format!("0.0.0.0:{port}")])
+                .args(["--ifm-rate-per-source", "3"])
+                .arg("--pcap")
+                .arg(dir.join("rsu.pcap"))
+                .arg("--out")
+                .arg(dir.join("rsu"))
+                .stdout(std::fs::File::create(dir.join("rsu.out")).unwrap())
+                .stderr(std::fs::File::create(&log).unwrap())
+                .stdin(Stdio::null())
+                .spawn()
+                .unwrap();
+            let deadline = std::time::Instant::now() + Duration::from_secs(20);
+            while !std::fs::read_to_string(&log)
+                .unwrap_or_default()
+                .contains("immediate forward: listening")
+            {
+                assert!(
+                    std::time::Instant::now() < deadline,
+                    "the RSU never listened"
+                );
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            let good = datagram("SPAT", "0x8002", 183, false, SPAT);
+            let side = UdpSocket::bind("10.77.0.1:0").unwrap();
+            side.send_to(good.as_bytes(), ("10.77.0.1", port)).unwrap();
+            side.send_to(good.as_bytes(), ("127.0.0.1", port)).unwrap();
+            std::thread::sleep(Duration::from_millis(100));
+            let local = UdpSocket::bind("127.0.0.1:0").unwrap();
+            for _ in 0..10 {
+                local.send_to(good.as_bytes(), ("127.0.0.1", port)).unwrap();
+            }
+
+            let status = wait(child, "rsu-emulator", Duration::from_secs(60));
+            let logs = std::fs::read_to_string(&log).unwrap_or_default()
+                + &std::fs::read_to_string(dir.join("rsu.out")).unwrap_or_default();
+            assert!(status.success(), "rsu-emulator failed: {status}\n{logs}");
+            let file: Value = serde_json::from_str(
+                &std::fs::read_to_string(dir.join("rsu/sender.json")).unwrap(),
+            )
+            .unwrap();
+            let ifm = &file["stats"]["ifm"];
+            println!("IFM sender.json: {ifm}");
+            assert_eq!(ifm["received"], 12, "{ifm}\n{logs}");
+            assert_eq!(ifm["refused"]["source_not_allowed"], 2, "{ifm}\n{logs}");
+            let forwarded = ifm["forwarded"].as_u64().unwrap();
+            let limited = ifm["refused"]["rate_limited_source"].as_u64().unwrap_or(0);
+            assert!((3..=4).contains(&forwarded), "{ifm}\n{logs}");
+            assert_eq!(forwarded + limited, 10, "{ifm}\n{logs}");
+            // What went on the air: the forwarded SPaTs, nothing else of
+            // ours.
+            let spats = pcap_wsms(&dir.join("rsu.pcap"))
+                .into_iter()
+                .filter(|(_, _, wsm)| {
+                    ieee1609dot2::unwrap_wsm(wsm)
+                        .is_ok_and(|w| w.content.payload() == unhex(SPAT).as_slice())
+                })
+                .count();
+            assert_eq!(spats as u64, forwarded, "{logs}");
+            assert!(logs.contains("source_not_allowed"), "{logs}");
+        },
+    );
 }
