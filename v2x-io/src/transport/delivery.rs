@@ -371,11 +371,16 @@ fn receive_batch(
         }
         // The datagram's age since the kernel had it, on the wall clock
         // (both readings are of CLOCK_REALTIME, a step between them aside),
-        // taken back from the emulation clock's now.
+        // taken back from the emulation clock's now. The wall clock is read
+        // first: a preemption between the two readings then makes the
+        // datagram look younger, never older than it is (read the other way
+        // round, a loaded machine put receptions 163 µs before their
+        // sender's stamp).
+        let wall = unix_now();
         let now = clock.now();
         let rx_time = match kernel_rx {
             Some(k) => {
-                let waited = Duration::from_micros(unix_now().micros())
+                let waited = Duration::from_micros(wall.micros())
                     .saturating_sub(k)
                     .min(Duration::from_secs(1));
                 v2x_node::Instant(
