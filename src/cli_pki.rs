@@ -31,20 +31,29 @@ pub enum PkiCommand {
     Show(ShowArgs),
 }
 
+/// The most vehicle certificates `pki init` writes: the ego and every
+/// background car a scenario may have.
+pub const MAX_VEHICLES: u32 = v2x_scenario::ranges::MAX_TRAFFIC_VEHICLES + 1;
+/// The most RSU certificates `pki init` writes.
+pub const MAX_RSUS: u32 = 10_000;
+
 /// Arguments of `v2x pki init`.
 #[derive(Debug, Args)]
 pub struct InitArgs {
     /// The folder to write (created; must be empty unless --force).
     #[arg(long)]
     pub out: PathBuf,
-    /// Seed the keys are derived from (the same seed, the same bytes).
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
-    /// Vehicle certificates vehicle-0..N-1.
-    #[arg(long, default_value_t = 4)]
+    /// Derive the keys from this seed (the same seed, the same bytes):
+    /// reproducible, and so known to anyone with the seed; for tests only.
+    /// Default: keys from the OS's random source.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Vehicle certificates vehicle-0..N-1 (at most the ego and
+    /// `traffic.vehicles`' bound).
+    #[arg(long, default_value_t = 4, value_parser = clap::value_parser!(u32).range(..=i64::from(MAX_VEHICLES)))]
     pub vehicles: u32,
     /// RSU certificates rsu-0..N-1.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(..=i64::from(MAX_RSUS)))]
     pub rsus: u32,
     /// Write into a non-empty folder (overwriting the files of the same name).
     #[arg(long)]
@@ -88,7 +97,10 @@ fn init(args: &InitArgs) -> anyhow::Result<()> {
             args.out.display()
         );
     }
-    let pki = Pki::from_seed(args.seed);
+    let pki = match args.seed {
+        Some(seed) => Pki::from_seed(seed),
+        None => Pki::random()?,
+    };
     let holders = (0..args.rsus)
         .map(|i| (Role::Rsu, i))
         .chain([(Role::Uav, 0)])
@@ -97,11 +109,16 @@ fn init(args: &InitArgs) -> anyhow::Result<()> {
         .map(|(role, i)| (format!("{}-{i}", role.name()), pki.issue(role, i)))
         .collect();
     write_pki(&args.out, &pki, &end_entities)?;
+    let keys = match args.seed {
+        Some(seed) => format!(
+            "keys derived from seed {seed}: reproducible by anyone with the seed, for tests only"
+        ),
+        None => "keys from the OS's random source".to_owned(),
+    };
     eprintln!(
-        "v2x pki: wrote root, aa and {} end entities to {} (seed {})",
+        "v2x pki: wrote root, aa and {} end entities to {} ({keys})",
         end_entities.len(),
         args.out.display(),
-        args.seed
     );
     Ok(())
 }

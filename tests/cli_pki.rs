@@ -173,3 +173,87 @@ fn show_refuses_what_is_not_a_certificate_in_one_line() {
         assert!(stderr.contains(file.file_name().unwrap().to_str().unwrap()));
     }
 }
+
+#[test]
+fn init_without_a_seed_takes_its_keys_from_the_os() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (a, b, seeded) = (
+        tmp.path().join("a"),
+        tmp.path().join("b"),
+        tmp.path().join("seeded"),
+    );
+    for dir in [&a, &b] {
+        let out = init(dir, &[]);
+        assert!(out.status.success());
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(stderr.contains("OS's random source"), "{stderr}");
+        assert!(!stderr.contains("seed"), "{stderr}");
+    }
+    let out = init(&seeded, &["--seed", "1"]);
+    assert!(out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("seed 1")
+            && stderr.contains("reproducible")
+            && stderr.contains("tests only"),
+        "{stderr}"
+    );
+    // No two folders share a key or a certificate: not each other's, not
+    // the seed-1 PKI the default used to be.
+    for name in files(&a) {
+        let read = |d: &Path| std::fs::read(d.join(&name)).unwrap();
+        assert_ne!(read(&a), read(&b), "{name}: two draws");
+        assert_ne!(read(&a), read(&seeded), "{name}: the seed-1 PKI");
+    }
+    assert_eq!(
+        show(&a.join("vehicle-0.oer"))["issuer"],
+        show(&a.join("aa.oer"))["id"]
+    );
+}
+
+#[cfg(unix)]
+#[test]
+fn init_force_does_not_follow_a_symlink_planted_at_its_temporary_name() {
+    use std::os::unix::fs::{symlink, PermissionsExt};
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("pki");
+    let outside = tmp.path().join("outside");
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::create_dir_all(&outside).unwrap();
+    std::fs::write(dir.join("notes.txt"), "mine").unwrap();
+    let stolen = outside.join("root.key.pem");
+    symlink(&stolen, dir.join(".root.key.pem.tmp")).unwrap();
+    let out = init(&dir, &["--force"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        !stolen.exists(),
+        "the root CA's key was written outside the folder"
+    );
+    assert!(std::fs::read_dir(&outside).unwrap().next().is_none());
+    let key = std::fs::symlink_metadata(dir.join("root.key.pem")).unwrap();
+    assert!(key.file_type().is_file());
+    assert_eq!(key.permissions().mode() & 0o777, 0o600);
+    assert!(!files(&dir).iter().any(|n| n.ends_with(".tmp")));
+}
+
+#[test]
+fn init_refuses_counts_that_do_not_fit_before_writing_anything() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("pki");
+    for (flag, value) in [
+        ("--vehicles", "4294967295"),
+        ("--vehicles", "100002"),
+        ("--rsus", "4294967295"),
+        ("--rsus", "10001"),
+    ] {
+        let out = init(&dir, &[flag, value]);
+        assert_eq!(out.status.code(), Some(2), "{flag} {value}");
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(stderr.contains(flag), "{flag} {value}: {stderr}");
+        assert!(!dir.exists(), "{flag} {value}: nothing written");
+    }
+}

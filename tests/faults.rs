@@ -124,6 +124,7 @@ fn rsu_killed_and_restarted_mid_run() {
             cmd.current_dir(root())
                 .args(extra)
                 .args(["--scenario", "scenarios/quick.toml"])
+                .arg("--insecure-seeded-keys")
                 .args(["--time-scale", &SCALE.to_string()])
                 .args(["--start-at", &start_at.to_string()])
                 .arg("--out")
@@ -325,6 +326,7 @@ fn a_capture_on_a_full_disk_keeps_the_results() {
         let child = Command::new(sibling_bin("obu-agent"))
             .current_dir(root())
             .args(["--scenario", "scenarios/quick.toml", "--time-scale", "50"])
+            .arg("--insecure-seeded-keys")
             .args(["--start-at", &start_at.to_string(), "--pcap", "/dev/full"])
             .arg("--out")
             .arg(&out)
@@ -359,6 +361,7 @@ fn a_killed_agent_leaves_its_outputs_so_far() {
         let mut child = Command::new(sibling_bin("obu-agent"))
             .current_dir(root())
             .args(["--scenario", "scenarios/quick.toml", "--time-scale", "10"])
+            .arg("--insecure-seeded-keys")
             .arg("--out")
             .arg(&out)
             .stdout(Stdio::null())
@@ -401,6 +404,7 @@ fn sigterm_inside_a_catch_up_stops_the_agent() {
         let mut child = Command::new(sibling_bin("obu-agent"))
             .current_dir(root())
             .args(["--scenario", "scenarios/quick.toml"])
+            .arg("--insecure-seeded-keys")
             .args([
                 "--set",
                 "run.duration_s=80000",

@@ -70,6 +70,7 @@ fn run(dir: &Path, forward: bool) -> (PerSink, PerSink, String) {
         cmd.current_dir(root())
             .args(extra)
             .args(["--scenario", "scenarios/quick.toml"])
+            .arg("--insecure-seeded-keys")
             .args(["--time-scale", &SCALE.to_string()])
             .args(["--start-at", &start_at.to_string()])
             .args(["--set", RSU_SENDS]);

@@ -129,6 +129,7 @@ fn flooded_run_with(dir: &Path, target: &str, plan: &Plan<'_>) -> Flooded {
         cmd.current_dir(root())
             .args(extra)
             .args(["--scenario", "scenarios/quick.toml"])
+            .arg("--insecure-seeded-keys")
             .args(sets.iter().flat_map(|s| ["--set", s]))
             .args(["--time-scale", &scale.to_string()])
             .args(["--start-at", &start_at.to_string()])

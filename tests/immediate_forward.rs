@@ -115,6 +115,7 @@ fn rsu_forwards_v2x_hub_immediate_forward_datagrams() {
         let child = Command::new(sibling_bin("rsu-emulator"))
             .current_dir(root())
             .args(["--role", "rsu", "--scenario", "scenarios/quick.toml"])
+            .arg("--insecure-seeded-keys")
             .args(["--set", "run.duration_s=6"])
             .args(["--ifm-listen", &listen])
             .arg("--pcap")

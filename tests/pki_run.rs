@@ -51,11 +51,25 @@ fn a_pki_folder_runs_verifies_and_matches_the_seeded_pki() {
     let folder = dir.path().join("folder");
     run(&seeded, &[]);
     run(&folder, &[&format!("security.pki={}", pki.display())]);
-    for file in ["metrics.json", "pcap/obu-100.pcap", "pcap/rsu-1.pcap"] {
+    for file in ["pcap/obu-100.pcap", "pcap/rsu-1.pcap"] {
         let a = std::fs::read(seeded.join("single-sigmoid").join(file)).unwrap();
         let b = std::fs::read(folder.join("single-sigmoid").join(file)).unwrap();
         assert!(a == b, "{file} differs between the folder and the seed");
     }
+    // metrics.json the same but for where the keys came from.
+    let metrics = |out: &Path| -> serde_json::Value {
+        let text = std::fs::read_to_string(out.join("single-sigmoid/metrics.json")).unwrap();
+        serde_json::from_str(&text).unwrap()
+    };
+    let (mut a, mut b) = (metrics(&seeded), metrics(&folder));
+    assert_eq!(a["keys"], "seeded");
+    assert_eq!(b["keys"], "folder");
+    a.as_object_mut().unwrap().remove("keys");
+    b.as_object_mut().unwrap().remove("keys");
+    assert!(
+        a == b,
+        "metrics.json differs between the folder and the seed"
+    );
     // OUT/pki holds the run's certificates, the same as the folder's.
     for name in ["root", "aa", "rsu-0", "uav-0", "vehicle-0"] {
         let used = std::fs::read(folder.join("pki").join(format!("{name}.oer"))).unwrap();

@@ -187,6 +187,9 @@ fn processes_on(
                 "--time-scale",
                 &scale.to_string(),
             ])
+            // Signed on the keys every process derives from run.seed: a
+            // closed test on loopback in a namespace.
+            .arg("--insecure-seeded-keys")
             .args(["--start-at", &start_at.to_string()]);
         for s in sets {
             cmd.args(["--set", s]);
@@ -413,6 +416,16 @@ fn three_processes_on_a_lossy_link_meet_the_queue() {
             dropped.get("spdu_crypto_verification_failure").is_none(),
             "{dropped:#}"
         );
+        // On seed-derived keys by --insecure-seeded-keys: each process
+        // warned at start, and the agent's metrics.json says so.
+        for name in ["rsu", "uav", "obu"] {
+            let log = std::fs::read_to_string(dir.path().join(format!("{name}.log"))).unwrap();
+            assert!(
+                log.contains("WARN") && log.contains("--insecure-seeded-keys"),
+                "{name}.log: {log}"
+            );
+        }
+        assert_eq!(m["keys"], "seeded", "{m:#}");
     });
 }
 

@@ -44,10 +44,18 @@ pub struct CommonArgs {
     #[arg(long, value_name = "UNIX_MS")]
     pub start_at: Option<u64>,
     /// A PKI folder (`v2x pki init`) to sign and verify with; overrides the
-    /// scenario's `security.pki`. Default: the scenario's, or a PKI derived
-    /// from `run.seed` (the same in every process of a run).
+    /// scenario's `security.pki`. Default: the scenario's. A signed run
+    /// needs one (holding this node's certificate and key) unless
+    /// `--insecure-seeded-keys` is given.
     #[arg(long, value_name = "DIR")]
     pub pki: Option<PathBuf>,
+    /// Sign with keys derived from `run.seed` (no PKI folder, or one
+    /// without this node's certificate): anyone with the scenario holds
+    /// those private keys and can sign as this node or issue certificates
+    /// its peers trust. For closed test setups only; without this flag a
+    /// signed process on seed-derived keys is refused.
+    #[arg(long)]
+    pub insecure_seeded_keys: bool,
     /// Forward every message this node accepts to a UDP receiver
     /// (repeatable): `FORM:HOST:PORT` with FORM `bare` (the UPER
     /// MessageFrame), `dot2` (the 1609.2 data as received) or `wsmp` (the
@@ -78,12 +86,43 @@ impl CommonArgs {
         Ok(scenario)
     }
 
-    /// The scenario's 1609.2 credentials and trust, from `--pki` when given.
-    pub fn keys(&self, scenario: &Scenario) -> anyhow::Result<v2x_sim::Keys> {
-        Ok(match &self.pki {
+    /// The scenario's 1609.2 credentials and trust, from `--pki` when
+    /// given, for the node that signs as `role`/`index`. A signed run whose
+    /// credential would be derived from `run.seed` is refused without
+    /// `--insecure-seeded-keys`, and warned about with it.
+    pub fn keys(
+        &self,
+        scenario: &Scenario,
+        role: v2x_sim::keys::Role,
+        index: u32,
+    ) -> anyhow::Result<v2x_sim::Keys> {
+        let keys = match &self.pki {
             Some(dir) => v2x_sim::Keys::from_folder(scenario, dir)?,
             None => v2x_sim::Keys::from_scenario(scenario)?,
-        })
+        };
+        let signed = keys.mode() == v2x_scenario::SecurityMode::Signed;
+        if signed && keys.is_seeded(role, index) {
+            let name = format!("{}-{index}", role.name());
+            let why = match keys.origin() {
+                v2x_sim::KeyOrigin::Folder => {
+                    format!("the PKI folder has no {name}.oer / {name}.key.pem, so {name}'s key would be derived from run.seed")
+                }
+                _ => "no PKI folder (--pki or security.pki): every key would be derived from run.seed".to_owned(),
+            };
+            if !self.insecure_seeded_keys {
+                anyhow::bail!(
+                    "refusing to sign on seed-derived keys: {why}, and anyone with the scenario \
+                     holds them. Make a folder with `v2x pki init --out DIR --rsus N --vehicles N` \
+                     and pass --pki DIR (or set security.pki), or pass --insecure-seeded-keys \
+                     for a closed test setup"
+                );
+            }
+            tracing::warn!(
+                "--insecure-seeded-keys: signing as {name} on seed-derived keys ({why}); \
+                 anyone with the scenario can sign as this node: for closed test setups only"
+            );
+        }
+        Ok(keys)
     }
 
     /// The transport configuration, its socket receive buffer sized for

@@ -151,3 +151,56 @@ fn sumo_traffic_is_refused_with_the_alternative() {
         );
     }
 }
+
+#[test]
+fn signing_on_seed_derived_keys_is_refused_without_the_flag() {
+    for (bin, role) in [
+        (RSU, &["--role", "rsu"][..]),
+        (RSU, &["--role", "uav"]),
+        (OBU, &[]),
+    ] {
+        let mut args = role.to_vec();
+        args.extend(["--scenario", "scenarios/quick.toml"]);
+        refuses(bin, &args, "--insecure-seeded-keys");
+        refuses(bin, &args, "run.seed");
+    }
+    // A folder without this node's own certificate: its key would be
+    // derived from run.seed too.
+    let dir = tempfile::tempdir().unwrap();
+    let pki = v2x_security::Pki::random().unwrap();
+    let uav = vec![("uav-0".to_owned(), pki.issue(v2x_security::Role::Uav, 0))];
+    v2x_sim::pki_files::write_pki(dir.path(), &pki, &uav).unwrap();
+    let folder = dir.path().to_str().unwrap();
+    let with = |role: &'static [&'static str]| {
+        let mut args = role.to_vec();
+        args.extend(["--scenario", "scenarios/quick.toml", "--pki", folder]);
+        args
+    };
+    refuses(RSU, &with(&["--role", "rsu"]), "no rsu-0.oer");
+    refuses(OBU, &with(&[]), "no vehicle-0.oer");
+    // Unsecured runs sign nothing: no refusal on keys (they fail later, on
+    // a missing [[rsu]] 5, for this test to stay off the network).
+    refuses(
+        RSU,
+        &[
+            "--role",
+            "rsu",
+            "--index",
+            "5",
+            "--scenario",
+            "scenarios/quick.toml",
+            "--set",
+            "security.mode=unsecured",
+        ],
+        "no [[rsu]] number 5",
+    );
+}
+
+#[test]
+fn help_names_the_insecure_flag() {
+    for bin in [RSU, OBU] {
+        let out = Command::new(bin).arg("--help").output().unwrap();
+        let help = String::from_utf8(out.stdout).unwrap();
+        assert!(help.contains("--insecure-seeded-keys"), "{help}");
+    }
+}

@@ -33,7 +33,9 @@ pub mod verify;
 
 pub use cert::{decode_certificate, encode_certificate, hashed_id8, CertInfo, Id8};
 pub use guard::ParseError;
-pub use pki::{signing_key_from_pem, signing_key_to_pem, Credential, Pki, PkiParams, Role};
+pub use pki::{
+    signing_key_from_pem, signing_key_to_pem, Credential, Pki, PkiParams, RandomError, Role,
+};
 pub use sign::{Signer, SignerForm, SignerPolicy};
 pub use spdu::{decode_spdu, encode_spdu, parse_signed, FormError, SignedSpdu, SignerRef};
 pub use verify::{Verified, Verifier, VerifierConfig, VerifierStats, VerifyError};

@@ -1,8 +1,11 @@
-//! An emulated PKI, derived deterministically from a seed: a root CA, an
-//! authorization CA it certifies, and explicit end-entity certificates for
-//! the roles of the emulation. Keys are P-256 scalars drawn from SHA-256 of
-//! the seed and a label, so the same seed gives the same certificates, byte
-//! for byte. PKCS#8 PEM in and out, on strings: no files here.
+//! An emulated PKI: a root CA, an authorization CA it certifies, and
+//! explicit end-entity certificates for the roles of the emulation. Keys
+//! are P-256 scalars drawn from SHA-256 of a secret and a label. The secret
+//! is either a seed ([`Pki::from_seed`]: the same seed gives the same
+//! certificates, byte for byte, and anyone who knows the seed holds every
+//! private key: for closed, reproducible runs and tests) or 32 octets from
+//! the OS's random source ([`Pki::random`]: nothing outside the process
+//! can derive the keys). PKCS#8 PEM in and out, on strings: no files here.
 
 use p256::ecdsa::SigningKey;
 use p256::pkcs8::{DecodePrivateKey, EncodePrivateKey, LineEnding};
@@ -130,16 +133,53 @@ pub struct Pki {
     pub root: Credential,
     /// The authorization CA (issued by the root): issues end entities.
     pub authority: Credential,
-    seed: u64,
+    source: KeySource,
     params: PkiParams,
 }
 
+/// Where a [`Pki`]'s keys come from.
+#[derive(Clone, PartialEq, Eq)]
+enum KeySource {
+    /// Derived from a seed: reproducible, and public to whoever knows it.
+    Seed(u64),
+    /// Derived from 32 octets of the OS's random source, never written out.
+    Os([u8; 32]),
+}
+
+impl std::fmt::Debug for KeySource {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            KeySource::Seed(seed) => f.debug_tuple("Seed").field(seed).finish(),
+            KeySource::Os(_) => f.write_str("Os(..)"),
+        }
+    }
+}
+
+/// The OS's random source could not be read.
+#[derive(Debug, Clone, thiserror::Error)]
+#[error("cannot read the OS's random source: {0}")]
+pub struct RandomError(String);
+
 /// A P-256 key derived from `seed` and `label`.
 pub fn derive_key(seed: u64, label: &str) -> SigningKey {
+    derive(&KeySource::Seed(seed), label)
+}
+
+fn derive(source: &KeySource, label: &str) -> SigningKey {
     for counter in 0u32.. {
         let mut h = Sha256::new();
-        h.update(b"v2x-security key\0");
-        h.update(seed.to_be_bytes());
+        match source {
+            // The seeded derivation is unchanged: the same seed, the same
+            // bytes as before the OS source existed.
+            KeySource::Seed(seed) => {
+                h.update(b"v2x-security key\0");
+                h.update(seed.to_be_bytes());
+            }
+            KeySource::Os(secret) => {
+                h.update(b"v2x-security os key\0");
+                h.update(secret);
+            }
+        }
         h.update(label.as_bytes());
         h.update(counter.to_be_bytes());
         let bytes: [u8; 32] = h.finalize().into();
@@ -159,7 +199,30 @@ impl Pki {
 
     /// The PKI of `seed`.
     pub fn with_params(seed: u64, params: PkiParams) -> Self {
-        let root_key = derive_key(seed, "root");
+        Self::build(KeySource::Seed(seed), params)
+    }
+
+    /// A PKI with default validity whose keys come from the OS's random
+    /// source: no seed reproduces them.
+    pub fn random() -> Result<Self, RandomError> {
+        Self::random_with_params(PkiParams::default())
+    }
+
+    /// As [`Pki::random`], with `params`.
+    pub fn random_with_params(params: PkiParams) -> Result<Self, RandomError> {
+        let mut secret = [0u8; 32];
+        getrandom::getrandom(&mut secret).map_err(|e| RandomError(e.to_string()))?;
+        Ok(Self::build(KeySource::Os(secret), params))
+    }
+
+    /// Whether the keys are derived from a seed (reproducible by anyone
+    /// who knows it), not from the OS's random source.
+    pub fn is_seeded(&self) -> bool {
+        matches!(self.source, KeySource::Seed(_))
+    }
+
+    fn build(source: KeySource, params: PkiParams) -> Self {
+        let root_key = derive(&source, "root");
         let root_spec = CertificateSpec {
             name: "root.v2x.emulated".into(),
             psids: Vec::new(),
@@ -175,7 +238,7 @@ impl Pki {
             ),
             root_key,
         );
-        let aa_key = derive_key(seed, "authorization");
+        let aa_key = derive(&source, "authorization");
         let aa_spec = CertificateSpec {
             name: "aa.v2x.emulated".into(),
             ..root_spec
@@ -194,7 +257,7 @@ impl Pki {
         Pki {
             root,
             authority,
-            seed,
+            source,
             params,
         }
     }
@@ -212,7 +275,7 @@ impl Pki {
         Pki {
             root,
             authority,
-            seed,
+            source: KeySource::Seed(seed),
             params,
         }
     }
@@ -225,9 +288,10 @@ impl Pki {
 
     /// An end-entity credential named `<name>.v2x.emulated` with exactly
     /// `psids` as its appPermissions (e.g. for an attacker without
-    /// permission for a PSID). Deterministic in the seed and the name.
+    /// permission for a PSID). Deterministic in the seed (or the OS
+    /// secret) and the name.
     pub fn issue_with(&self, name: &str, psids: &[u64]) -> Credential {
-        let key = derive_key(self.seed, &format!("ee:{name}"));
+        let key = derive(&self.source, &format!("ee:{name}"));
         let spec = CertificateSpec {
             name: format!("{name}.v2x.emulated"),
             psids: psids.to_vec(),

@@ -82,6 +82,30 @@ fn signatures_are_deterministic_per_seed() {
 }
 
 #[test]
+fn random_pkis_share_no_keys_with_each_other_or_any_seed() {
+    let a = Pki::random().unwrap();
+    let b = Pki::random().unwrap();
+    assert!(!a.is_seeded() && !b.is_seeded());
+    assert!(Pki::from_seed(1).is_seeded());
+    assert_ne!(a.root.key, b.root.key);
+    assert_ne!(a.authority.key, b.authority.key);
+    assert_ne!(a.issue(Role::Rsu, 0).key, b.issue(Role::Rsu, 0).key);
+    // Not the keys of the seeds a default would have used.
+    for seed in [0, 1] {
+        let seeded = Pki::from_seed(seed);
+        assert_ne!(a.root.key, seeded.root.key);
+        assert_ne!(a.authority.key, seeded.authority.key);
+    }
+    // A working PKI all the same: its end entities verify against its root.
+    let mut v = verifier(&a);
+    let s = signer(&a, Role::Rsu, 0);
+    let spdu = s.sign_with(&[0x00, 0x14, 1], PSID_BSM, NOW, SignerForm::Certificate);
+    assert_eq!(v.verify(&spdu, NOW).unwrap().signer, s.id());
+    // Its secret is not in its debug output.
+    assert!(format!("{a:?}").contains("Os(..)"));
+}
+
+#[test]
 fn pki_certificates_encode_decode_and_describe_themselves() {
     let pki = Pki::from_seed(5);
     for cred in [

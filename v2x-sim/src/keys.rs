@@ -17,7 +17,7 @@ use std::path::Path;
 
 use v2x_node::security::{NodeSecurity, Trust};
 use v2x_scenario::{Scenario, SecurityMode};
-use v2x_security::pki::Role;
+pub use v2x_security::pki::Role;
 use v2x_security::{Credential, Pki, VerifierConfig, VerifyError};
 
 use crate::pki_files::LoadedPki;
@@ -31,6 +31,19 @@ pub enum KeysError {
     /// The PKI folder could not be read.
     #[error("security.pki: {0}")]
     Folder(#[from] crate::pki_files::PkiFileError),
+}
+
+/// Where a run's keys come from, as `metrics.json` says it (`"keys"`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum KeyOrigin {
+    /// Derived from `run.seed`: reproducible, and known to anyone with the
+    /// scenario (in-process runs and sweeps: a closed world).
+    Seeded,
+    /// A PKI folder's root and authorization CA (`security.pki`).
+    Folder,
+    /// Drawn from the OS's random source in this process.
+    Random,
 }
 
 /// The scenario's credentials and trust.
@@ -89,6 +102,24 @@ impl Keys {
     /// Signed or unsecured.
     pub fn mode(&self) -> SecurityMode {
         self.mode
+    }
+
+    /// Where the keys come from.
+    pub fn origin(&self) -> KeyOrigin {
+        if self.pki.is_from_folder() {
+            KeyOrigin::Folder
+        } else if self.pki.pki().is_seeded() {
+            KeyOrigin::Seeded
+        } else {
+            KeyOrigin::Random
+        }
+    }
+
+    /// Whether the credential of the `index`-th node of `role` has a key
+    /// derived from `run.seed` (no folder, or one without that end entity):
+    /// anyone with the scenario can sign as it.
+    pub fn is_seeded(&self, role: Role, index: u32) -> bool {
+        self.pki.is_seeded(role, index)
     }
 
     /// The PKI.

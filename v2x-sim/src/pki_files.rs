@@ -8,7 +8,9 @@
 //! rsu-0.oer rsu-0.key.pem ...    end entities <name>.oer / <name>.key.pem
 //! ```
 //!
-//! Every file is written by an atomic rename, keys with mode 0600 on unix.
+//! Every file is written by an atomic rename from a temporary file created
+//! new (`O_EXCL`, `O_NOFOLLOW`: never through a symlink planted at its
+//! name), keys with mode 0600 on unix from their creation on.
 //! Reading checks what a mistake on disk would break later: each file is a
 //! COER certificate (or PKCS#8 PEM key), each key belongs to its
 //! certificate, the authorization CA chains to the root and every end
@@ -128,6 +130,7 @@ pub struct PkiCertificates {
 pub struct LoadedPki {
     pki: Pki,
     end_entities: BTreeMap<String, Credential>,
+    from_folder: bool,
 }
 
 impl LoadedPki {
@@ -148,7 +151,21 @@ impl LoadedPki {
         LoadedPki {
             pki,
             end_entities: BTreeMap::new(),
+            from_folder: false,
         }
+    }
+
+    /// Whether the root and authorization CA were read from a folder.
+    pub fn is_from_folder(&self) -> bool {
+        self.from_folder
+    }
+
+    /// Whether the credential `<role>-<index>` has a key derived from a
+    /// seed: no folder and a seeded PKI, or a folder that does not hold it
+    /// (issued on the fly with a seed-derived key).
+    pub fn is_seeded(&self, role: Role, index: u32) -> bool {
+        let name = format!("{}-{index}", role.name());
+        !self.end_entities.contains_key(&name) && (self.from_folder || self.pki.is_seeded())
     }
 
     /// The credential `<role>-<index>`: the folder's if it has one, else
@@ -187,35 +204,57 @@ fn check_names(dir: &Path, end_entities: &[(String, Credential)]) -> Result<(), 
     }
 }
 
-/// Writes `bytes` to `path` through a temporary file in the same folder and
-/// a rename, so a reader never sees half a file; `secret` files get mode
-/// 0600 on unix from their creation on.
-fn write_atomic(path: &Path, bytes: &[u8], secret: bool) -> Result<(), PkiFileError> {
-    let io = |source| PkiFileError::Io {
-        path: path.to_owned(),
-        source,
-    };
-    let file_name = path.file_name().map(|n| n.to_string_lossy().into_owned());
-    let tmp = path.with_file_name(format!(".{}.tmp", file_name.unwrap_or_default()));
+/// Creates `path` for writing: a new file (`O_EXCL`: never one that is
+/// there, and so never through a symlink planted at its name), not through
+/// a symlink in its last component (`O_NOFOLLOW`), mode 0600 from its
+/// creation on when `secret` (0666 less the umask otherwise), on unix.
+fn create_new(path: &Path, secret: bool) -> std::io::Result<std::fs::File> {
     let mut options = std::fs::OpenOptions::new();
-    options.write(true).create(true).truncate(true);
+    options.write(true).create_new(true);
     #[cfg(unix)]
-    if secret {
+    {
         use std::os::unix::fs::OpenOptionsExt;
-        options.mode(0o600);
+        options.custom_flags(libc::O_NOFOLLOW);
+        if secret {
+            options.mode(0o600);
+        }
     }
     #[cfg(not(unix))]
     let _ = secret;
-    let written = options.open(&tmp).and_then(|mut file| {
-        file.write_all(bytes)?;
-        file.sync_all()
-    });
+    options.open(path)
+}
+
+/// Writes `bytes` to `path` through a temporary file in the same folder and
+/// a rename, so a reader never sees half a file. The temporary file is
+/// created new ([`create_new`]): whatever is at its name (a leftover, or a
+/// symlink planted there) is unlinked first, never written through, and if
+/// something appears there again the write fails. The rename replaces a
+/// symlink at `path` itself, not its target.
+fn write_atomic(path: &Path, bytes: &[u8], secret: bool) -> Result<(), PkiFileError> {
+    let file_name = path.file_name().map(|n| n.to_string_lossy().into_owned());
+    let tmp = path.with_file_name(format!(".{}.tmp", file_name.unwrap_or_default()));
+    let io = |source| PkiFileError::Io {
+        path: tmp.clone(),
+        source,
+    };
+    match std::fs::remove_file(&tmp) {
+        Ok(()) => {}
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+        Err(e) => return Err(io(e)),
+    }
+    let mut file = create_new(&tmp, secret).map_err(io)?;
+    let written = file.write_all(bytes).and_then(|()| file.sync_all());
+    drop(file);
     let result = written.and_then(|()| std::fs::rename(&tmp, path));
     if result.is_err() {
-        // Best effort: a failed write leaves no temporary file behind.
+        // Best effort: a failed write leaves no temporary file behind (the
+        // one this call created: it was created new).
         let _ = std::fs::remove_file(&tmp);
     }
-    result.map_err(io)
+    result.map_err(|source| PkiFileError::Io {
+        path: path.to_owned(),
+        source,
+    })
 }
 
 fn write_folder(
@@ -451,5 +490,6 @@ pub fn load_pki(dir: &Path, seed: u64) -> Result<LoadedPki, PkiFileError> {
     Ok(LoadedPki {
         pki: Pki::from_parts(root, authority, seed, params),
         end_entities,
+        from_folder: true,
     })
 }

@@ -119,6 +119,12 @@ pub struct RunReport {
     /// everything else is the run up to then.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub stopped: Option<String>,
+    /// Where the signing keys came from: `"seeded"` (derived from
+    /// `run.seed`, reproducible and known to anyone with the scenario: the
+    /// in-process world is closed), `"folder"` (a PKI folder,
+    /// `security.pki`) or `"random"`; absent when unsecured.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub keys: Option<crate::keys::KeyOrigin>,
 }
 
 impl RunReport {
@@ -135,6 +141,7 @@ impl RunReport {
             traffic: None,
             background: None,
             stopped: None,
+            keys: None,
         }
     }
 

@@ -221,3 +221,82 @@ fn missing_files_and_bad_names_are_typed() {
     assert!(matches!(error, PkiFileError::BadName { .. }), "{error}");
     assert!(std::fs::read_dir(empty.path()).unwrap().next().is_none());
 }
+
+/// Symlinks planted at the temporary names a write goes through, and at a
+/// final name, pointing outside the folder: none is written through (the
+/// write used to open `.root.key.pem.tmp` following the link and left the
+/// root CA's key outside the folder at 0644).
+#[cfg(unix)]
+#[test]
+fn a_symlink_planted_at_a_temporary_or_final_name_is_never_written_through() {
+    use std::os::unix::fs::{symlink, PermissionsExt};
+    let outside = tempfile::tempdir().unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let stolen_key = outside.path().join("stolen.key.pem");
+    let stolen_cert = outside.path().join("stolen.oer");
+    let theirs = outside.path().join("theirs.txt");
+    std::fs::write(&theirs, b"theirs").unwrap();
+    symlink(&stolen_key, dir.path().join(".root.key.pem.tmp")).unwrap();
+    symlink(&theirs, dir.path().join(".aa.key.pem.tmp")).unwrap();
+    symlink(&stolen_cert, dir.path().join(".rsu-0.oer.tmp")).unwrap();
+    symlink(&theirs, dir.path().join("vehicle-0.key.pem")).unwrap();
+
+    let pki = Pki::from_seed(SEED);
+    write_pki(dir.path(), &pki, &end_entities(&pki)).unwrap();
+    write_certificates(dir.path(), &pki, &end_entities(&pki)).unwrap();
+
+    assert!(!stolen_key.exists(), "the root key went through the link");
+    assert!(!stolen_cert.exists(), "a certificate went through the link");
+    assert_eq!(std::fs::read(&theirs).unwrap(), b"theirs");
+    for key in ["root.key.pem", "aa.key.pem", "vehicle-0.key.pem"] {
+        let meta = std::fs::symlink_metadata(dir.path().join(key)).unwrap();
+        assert!(meta.file_type().is_file(), "{key} is a regular file");
+        assert_eq!(meta.permissions().mode() & 0o777, 0o600, "{key}");
+    }
+    let loaded = load_pki(dir.path(), SEED).unwrap();
+    same_credential(&loaded.pki().root, &pki.root);
+    let leftovers: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .filter(|n| n.ends_with(".tmp"))
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+}
+
+/// A key file left at 0644 (by an older writer) is replaced by a new file
+/// at 0600, not rewritten in place with its old mode.
+#[cfg(unix)]
+#[test]
+fn a_key_file_left_readable_is_replaced_private() {
+    use std::os::unix::fs::PermissionsExt;
+    let dir = tempfile::tempdir().unwrap();
+    let old = dir.path().join("root.key.pem");
+    std::fs::write(&old, b"old").unwrap();
+    std::fs::set_permissions(&old, std::fs::Permissions::from_mode(0o644)).unwrap();
+    let tmp = dir.path().join(".root.key.pem.tmp");
+    std::fs::write(&tmp, b"left over").unwrap();
+    std::fs::set_permissions(&tmp, std::fs::Permissions::from_mode(0o644)).unwrap();
+    let pki = Pki::from_seed(SEED);
+    write_pki(dir.path(), &pki, &end_entities(&pki)).unwrap();
+    let mode = std::fs::metadata(&old).unwrap().permissions().mode() & 0o777;
+    assert_eq!(mode, 0o600);
+    assert!(!tmp.exists());
+}
+
+#[test]
+fn seeded_credentials_are_told_apart_from_the_folders() {
+    let (dir, _) = written(SEED);
+    let loaded = load_pki(dir.path(), SEED).unwrap();
+    assert!(loaded.is_from_folder());
+    assert!(!loaded.is_seeded(Role::Rsu, 0), "the folder holds rsu-0");
+    assert!(!loaded.is_seeded(Role::Vehicle, 1));
+    assert!(
+        loaded.is_seeded(Role::Rsu, 1),
+        "issued on the fly from the seed"
+    );
+    let seeded = v2x_sim::pki_files::LoadedPki::issuing(Pki::from_seed(SEED));
+    assert!(!seeded.is_from_folder());
+    assert!(seeded.is_seeded(Role::Rsu, 0));
+    let random = v2x_sim::pki_files::LoadedPki::issuing(Pki::random().unwrap());
+    assert!(!random.is_seeded(Role::Rsu, 0));
+}

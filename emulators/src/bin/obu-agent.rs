@@ -53,7 +53,10 @@ fn run() -> anyhow::Result<()> {
         .clone()
         .unwrap_or_else(|| PathBuf::from("out").join(&scenario.name).join("obu-agent"));
     std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
-    let keys = args.common.keys(&scenario)?;
+    let keys = args
+        .common
+        .keys(&scenario, v2x_sim::keys::Role::Vehicle, 0)?;
+    let key_origin = (keys.mode() == v2x_scenario::SecurityMode::Signed).then(|| keys.origin());
     let mut node = ObuNode::new(
         ObuParams {
             security: keys.ego(),
@@ -75,6 +78,7 @@ fn run() -> anyhow::Result<()> {
         let (metrics, _, messages) = node.finish();
         let partial = RunReport {
             messages: Some(messages),
+            keys: key_origin,
             ..RunReport::metrics_only(metrics)
         };
         if let Err(e) = write_outputs(&out, node, &partial) {
@@ -94,6 +98,7 @@ fn run() -> anyhow::Result<()> {
         link: Some(LinkReport::Transport((&report.transport).into())),
         runtime: Some(runtime.clone()),
         forward: (!report.forward.is_empty()).then(|| report.forward.clone()),
+        keys: key_origin,
         ..RunReport::metrics_only(metrics.clone())
     };
     write_outputs(&out, &node, &summary)

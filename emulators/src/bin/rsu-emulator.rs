@@ -57,7 +57,12 @@ fn run() -> anyhow::Result<()> {
     let scenario = args.common.load()?;
     let clock = args.common.clock()?;
     let psid = scenario.run.psid;
-    let keys = args.common.keys(&scenario)?;
+    let keys = match Role::from(args.role) {
+        Role::Rsu => args
+            .common
+            .keys(&scenario, v2x_sim::keys::Role::Rsu, args.index as u32)?,
+        Role::Uav => args.common.keys(&scenario, v2x_sim::keys::Role::Uav, 0)?,
+    };
     let mut params = match Role::from(args.role) {
         Role::Rsu => SenderParams {
             security: keys.rsu(args.index),

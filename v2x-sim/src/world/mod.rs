@@ -45,10 +45,10 @@ use rsu_emulator::{SenderNode, SenderParams};
 use v2x_io::pcap::{PcapTap, WsmPcapWriter};
 use v2x_node::{GeoPos, Instant, Node, Transmit};
 use v2x_radio::Medium;
-use v2x_scenario::{Scenario, TrafficReceive};
+use v2x_scenario::{Scenario, SecurityMode, TrafficReceive};
 
 use crate::attacker::AttackerNode;
-use crate::keys::Keys;
+use crate::keys::{KeyOrigin, Keys};
 use cars::Fleet;
 use node::AnyNode;
 use outcome::{Ending, InRange};
@@ -78,6 +78,8 @@ pub struct World {
     sumo: Option<SumoCars>,
     in_range: InRange,
     now: Instant,
+    /// Where the signing keys came from (`None`: unsecured).
+    keys: Option<KeyOrigin>,
 }
 
 impl World {
@@ -184,6 +186,7 @@ impl World {
             sumo,
             in_range,
             now: epoch,
+            keys: (keys.mode() == SecurityMode::Signed).then(|| keys.origin()),
         })
     }
 
@@ -315,6 +318,7 @@ impl World {
             in_range: self.in_range,
             traffic: self.has_traffic.then(|| self.fleet.stats()),
             sumo: self.sumo.as_ref().map(SumoCars::report),
+            keys: self.keys,
         };
         Emulation::gather(self.nodes, self.taps, end)
     }

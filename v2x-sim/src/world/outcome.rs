@@ -17,6 +17,7 @@ use super::error::WorldError;
 use super::node::AnyNode;
 use super::sumo::SumoSummary;
 use crate::attacker::AttackerReport;
+use crate::keys::KeyOrigin;
 use crate::report::SenderReport;
 use crate::traffic::{TrafficEgo, TrafficReport};
 
@@ -59,6 +60,8 @@ pub struct Emulation {
     pub sumo: Option<SumoSummary>,
     /// `metrics.json`'s `traffic` section, with `[traffic] engine = "sumo"`.
     pub traffic_report: Option<TrafficReport>,
+    /// Where the signing keys came from (`None`: unsecured).
+    pub keys: Option<KeyOrigin>,
 }
 
 /// Per sender, the frames it transmitted while the ego stood within the
@@ -110,6 +113,7 @@ pub(super) struct Ending {
     /// The SUMO co-simulation's summary and traffic report (its `ego`
     /// filled in here, from the agent).
     pub(super) sumo: Option<(SumoSummary, TrafficReport)>,
+    pub(super) keys: Option<KeyOrigin>,
 }
 
 impl Emulation {
@@ -169,6 +173,7 @@ impl Emulation {
             traffic: end.traffic,
             sumo,
             traffic_report,
+            keys: end.keys,
         }
     }
 }
