@@ -57,24 +57,26 @@ fn run() -> anyhow::Result<()> {
     let scenario = args.common.load()?;
     let clock = args.common.clock()?;
     let psid = scenario.run.psid;
-    let keys = match Role::from(args.role) {
+    // The scenario's node first (a missing [[rsu]] or [uav] is the
+    // clearer error), then its keys.
+    let base = match Role::from(args.role) {
+        Role::Rsu => SenderParams::rsu(&scenario, args.index, clock.start, psid)
+            .with_context(|| format!("the scenario has no [[rsu]] number {}", args.index))?,
+        Role::Uav => {
+            SenderParams::uav(&scenario, clock.start, psid).context("the scenario has no [uav]")?
+        }
+    };
+    let security = match Role::from(args.role) {
         Role::Rsu => args
             .common
-            .keys(&scenario, v2x_sim::keys::Role::Rsu, args.index as u32)?,
-        Role::Uav => args.common.keys(&scenario, v2x_sim::keys::Role::Uav, 0)?,
+            .keys(&scenario, v2x_sim::keys::Role::Rsu, args.index as u32)?
+            .rsu(args.index),
+        Role::Uav => args
+            .common
+            .keys(&scenario, v2x_sim::keys::Role::Uav, 0)?
+            .uav(),
     };
-    let mut params = match Role::from(args.role) {
-        Role::Rsu => SenderParams {
-            security: keys.rsu(args.index),
-            ..SenderParams::rsu(&scenario, args.index, clock.start, psid)
-                .with_context(|| format!("the scenario has no [[rsu]] number {}", args.index))?
-        },
-        Role::Uav => SenderParams {
-            security: keys.uav(),
-            ..SenderParams::uav(&scenario, clock.start, psid)
-                .context("the scenario has no [uav]")?
-        },
-    };
+    let mut params = SenderParams { security, ..base };
     // Clock skew is wall time: the window's tolerance scales with time.
     params.security.trust = params.security.trust.map(|t| t.at_time_scale(clock.scale));
     let mut node = SenderNode::new(params);
