@@ -127,6 +127,12 @@ pub struct RunReport {
     /// The scenario time (s) a partial report covers up to.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub partial_until_s: Option<f64>,
+    /// Where the signing keys came from: `"seeded"` (derived from
+    /// `run.seed`, reproducible and known to anyone with the scenario: the
+    /// in-process world is closed), `"folder"` (a PKI folder,
+    /// `security.pki`) or `"random"`; absent when unsecured.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub keys: Option<crate::keys::KeyOrigin>,
 }
 
 impl RunReport {
@@ -145,6 +151,7 @@ impl RunReport {
             stopped: None,
             partial: None,
             partial_until_s: None,
+            keys: None,
         }
     }
 
