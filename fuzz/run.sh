@@ -20,7 +20,7 @@
 #
 # FUZZ_SECONDS: time cap per target (default 60; the run counts below
 # normally end a target first). FUZZ_BUDGET: seconds for
-# the whole phase, builds included (default 780: seven targets after a build
+# the whole phase, builds included (default 780: eight targets after a build
 # of four to six minutes on a fresh 2-core machine); targets get less time
 # when the build ate into it.
 set -uo pipefail

@@ -385,6 +385,7 @@ fn rsu_refuses_immediate_forward_from_elsewhere_and_beyond_its_rate() {
             let child = Command::new(sibling_bin("rsu-emulator"))
                 .current_dir(root())
                 .args(["--role", "rsu", "--scenario", "scenarios/quick.toml"])
+                .arg("--insecure-seeded-keys")
                 .args(["--set", "run.duration_s=4"])
                 .args(["--ifm-listen", &format!("0.0.0.0:{port}")])
                 .args(["--ifm-rate-per-source", "3"])
