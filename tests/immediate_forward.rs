@@ -104,6 +104,22 @@ fn tshark_rows(pcap: &Path) -> Vec<[String; 5]> {
         .collect()
 }
 
+/// Waits (at most 20 s) until the RSU's log says its Immediate Forward
+/// socket is listening.
+fn wait_listening(log: &std::path::Path) {
+    let deadline = std::time::Instant::now() + Duration::from_secs(20);
+    while !std::fs::read_to_string(log)
+        .unwrap_or_default()
+        .contains("immediate forward: listening")
+    {
+        assert!(
+            std::time::Instant::now() < deadline,
+            "the RSU never listened"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
 #[test]
 fn rsu_forwards_v2x_hub_immediate_forward_datagrams() {
     in_netns("rsu_forwards_v2x_hub_immediate_forward_datagrams", || {
@@ -127,17 +143,7 @@ fn rsu_forwards_v2x_hub_immediate_forward_datagrams() {
             .stdin(Stdio::null())
             .spawn()
             .unwrap();
-        let deadline = std::time::Instant::now() + Duration::from_secs(20);
-        while !std::fs::read_to_string(&log)
-            .unwrap_or_default()
-            .contains("immediate forward: listening")
-        {
-            assert!(
-                std::time::Instant::now() < deadline,
-                "the RSU never listened"
-            );
-            std::thread::sleep(Duration::from_millis(20));
-        }
+        wait_listening(&log);
 
         let (bsm, tim) = (vector("bsm_hex.txt"), vector("tim_hex.txt"));
         let hub_spat = signed_vector("v2xhub-signed-spat-cert-signer ");
@@ -398,17 +404,7 @@ fn rsu_refuses_immediate_forward_from_elsewhere_and_beyond_its_rate() {
                 .stdin(Stdio::null())
                 .spawn()
                 .unwrap();
-            let deadline = std::time::Instant::now() + Duration::from_secs(20);
-            while !std::fs::read_to_string(&log)
-                .unwrap_or_default()
-                .contains("immediate forward: listening")
-            {
-                assert!(
-                    std::time::Instant::now() < deadline,
-                    "the RSU never listened"
-                );
-                std::thread::sleep(Duration::from_millis(20));
-            }
+            wait_listening(&log);
             let good = datagram("SPAT", "0x8002", 183, false, SPAT);
             let side = UdpSocket::bind("10.77.0.1:0").unwrap();
             side.send_to(good.as_bytes(), ("10.77.0.1", port)).unwrap();
