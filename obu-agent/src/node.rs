@@ -4,10 +4,12 @@
 use std::collections::{HashSet, VecDeque};
 use std::time::Duration;
 
+use bytes::Bytes;
 use dsh::{EgoLoop, Profile, QueueTruth, Sample, SimConfig};
 use v2x_codec::Message;
-use v2x_node::security::{Inbound, NodeSecurity, Outbound};
-use v2x_node::wsm::{self, DropReason, Implausible};
+use v2x_node::receive::{Offered, SecureReceive};
+use v2x_node::security::{NodeSecurity, Outbound};
+use v2x_node::wsm::{self, DropReason, Implausible, Received};
 use v2x_node::{GeoPos, Instant, Node, NodeId, RxInfo, Transmit, TxMeta};
 use v2x_scenario::{CongestionAlgorithm, Road, Scenario};
 
@@ -28,6 +30,9 @@ pub const MAX_CATCH_UP_STEPS: u32 = 1_000;
 
 /// Recently accepted message keys remembered for duplicate detection.
 const DUPLICATE_WINDOW: usize = 512;
+
+/// Accepted WSMs held for [`Node::poll_accepted`] at most (the oldest go).
+const ACCEPTED_HELD: usize = 64;
 
 /// Everything the agent needs, built once from a scenario.
 #[derive(Debug, Clone)]
@@ -96,6 +101,7 @@ impl ObuParams {
     pub fn at_time_scale(mut self, time_scale: f64) -> Self {
         self.max_future_s = crate::validate::MAX_FUTURE_S * time_scale;
         self.security.trust = self.security.trust.map(|t| t.at_time_scale(time_scale));
+        self.security.receiver = self.security.receiver.map(|r| r.on_wall_clock(time_scale));
         self
     }
 }
@@ -138,14 +144,15 @@ pub struct ObuNode {
     seq: u32,
     msg_cnt: u8,
     outbox: VecDeque<Transmit>,
-    /// Whether the last reception was accepted (what `--forward` gets).
-    accepted_last: bool,
+    /// WSMs accepted and not yet taken by [`Node::poll_accepted`] (what
+    /// `--forward` gets).
+    accepted: VecDeque<Bytes>,
     samples: Vec<Sample>,
     recent: Recent,
     consistency: Consistency,
     stats: MessageStats,
     outbound: Outbound,
-    inbound: Inbound,
+    receive: SecureReceive,
     /// SAE J2945/1 congestion control of its BSMs, if it runs one.
     cc: Option<J2945>,
     /// Driven ([`ObuParams::driven`]): the speed commands, and the
@@ -174,13 +181,13 @@ impl ObuNode {
             seq: 0,
             msg_cnt: 0,
             outbox: VecDeque::new(),
-            accepted_last: false,
+            accepted: VecDeque::new(),
             samples: Vec::new(),
             recent: Recent::default(),
             consistency: Consistency::default(),
             stats: MessageStats::default(),
             outbound: Outbound::new(&params.security),
-            inbound: Inbound::new(&params.security),
+            receive: SecureReceive::new(&params.security),
             cc: params.congestion.map(|c| J2945::new(c, epoch)),
             follow: dsh::Follower::default(),
             departed_s: None,
@@ -207,7 +214,12 @@ impl ObuNode {
 
     /// The 1609.2 verifier's counters, when it verifies.
     pub fn verify_counts(&self) -> Option<v2x_node::security::VerifyCounts> {
-        self.inbound.counts()
+        self.receive.inbound().counts()
+    }
+
+    /// The receive queue's counters, when it verifies behind one.
+    pub fn queue_stats(&self) -> Option<v2x_node::security::QueueStats> {
+        self.receive.queue_stats()
     }
 
     /// The DSH metrics and activation of the run so far, and the message
@@ -215,7 +227,8 @@ impl ObuNode {
     pub fn finish(&self) -> (dsh::Metrics, Option<dsh::Activation>, MessageStats) {
         let (metrics, activation) = self.ego.finish(self.travel_time_s);
         let mut stats = self.stats.clone();
-        stats.verify = self.inbound.counts();
+        stats.verify = self.receive.inbound().counts();
+        stats.verify_queue = self.receive.queue_stats();
         stats.congestion = self.cc.as_ref().map(|cc| cc.stats().clone());
         stats.finish();
         (metrics, activation, stats)
@@ -385,6 +398,61 @@ impl ObuNode {
         itt
     }
 
+    /// The rest of a reception once its verification (if any) is done:
+    /// decode, checks, fusion, counters.
+    fn received(
+        &mut self,
+        now: Instant,
+        rx: &RxInfo,
+        wsm: &[u8],
+        result: Result<Received, DropReason>,
+    ) {
+        let sender = rx.sender.0;
+        let mut kind = None;
+        let outcome = result.and_then(|r| {
+            let principal = r.signer.map_or(u64::from(sender), u64::from_be_bytes);
+            // A TIM that is a queue advisory is its queue report, and goes
+            // through the same checks and fusion as a QueueWarning.
+            let message = match r.message {
+                Message::TravelerInformation(t) => {
+                    Message::QueueWarning(t.queue_warning().ok_or(DropReason::NotAQueueAdvisory)?)
+                }
+                m => m,
+            };
+            kind = match &message {
+                Message::QueueWarning(q) => Some(q.header.sender_kind.name()),
+                Message::SpeedHarmonization(s) => Some(s.header.sender_kind.name()),
+                Message::BasicSafetyMessage(_) => Some("vehicle_obu"),
+                Message::TravelerInformation(_) => None,
+            };
+            self.accept(now, sender, principal, r.generated, &message)
+        });
+        if outcome.is_ok() {
+            if self.accepted.len() == ACCEPTED_HELD {
+                self.accepted.pop_front();
+            }
+            self.accepted.push_back(Bytes::copy_from_slice(wsm));
+        }
+        if let (Some(cc), Ok(()), Some("vehicle_obu")) = (&mut self.cc, &outcome, kind) {
+            // A car heard, where its frame said it was.
+            cc.heard(now, rx.sender, rx.position);
+        }
+        let reports_queue = outcome.is_ok() && kind.is_some_and(|k| k != "vehicle_obu");
+        let s = match &outcome {
+            Ok(()) => self.stats.accept(sender, reports_queue),
+            Err(_) => self.stats.sender(sender, false, false),
+        };
+        if let Some(k) = kind {
+            s.kind.get_or_insert_with(|| k.to_owned());
+        }
+        s.received += 1;
+        if let Err(reason) = outcome {
+            s.dropped.count(&reason);
+            self.stats.dropped.count(&reason);
+            tracing::debug!(node = self.p.id.0, from = sender, reason = %reason, "dropped");
+        }
+    }
+
     fn control(&mut self) {
         let t = self.step as f64 * self.dt.as_secs_f64();
         let sample = self.ego.step(t, &self.truth);
@@ -420,57 +488,26 @@ impl Node for ObuNode {
 
     fn handle_receive(&mut self, now: Instant, rx: &RxInfo, wsm: &[u8]) {
         self.stats.received += 1;
-        let sender = rx.sender.0;
         // The transport filters our own frames coming back through multicast
         // loop, and the medium never delivers a frame to its sender: a frame
         // that names us as its sender is a spoof.
         let result = if rx.sender == self.p.id {
             Err(DropReason::Implausible(Implausible::OwnId))
         } else {
-            wsm::parse_wsm_secured(wsm, &mut self.inbound, now)
+            match self.receive.offer(now, rx, wsm) {
+                Offered::Queued => return,
+                Offered::Done(result) => result,
+            }
         };
-        let mut kind = None;
-        let outcome = result.and_then(|r| {
-            let principal = r.signer.map_or(u64::from(sender), u64::from_be_bytes);
-            // A TIM that is a queue advisory is its queue report, and goes
-            // through the same checks and fusion as a QueueWarning.
-            let message = match r.message {
-                Message::TravelerInformation(t) => {
-                    Message::QueueWarning(t.queue_warning().ok_or(DropReason::NotAQueueAdvisory)?)
-                }
-                m => m,
-            };
-            kind = match &message {
-                Message::QueueWarning(q) => Some(q.header.sender_kind.name()),
-                Message::SpeedHarmonization(s) => Some(s.header.sender_kind.name()),
-                Message::BasicSafetyMessage(_) => Some("vehicle_obu"),
-                Message::TravelerInformation(_) => None,
-            };
-            self.accept(now, sender, principal, r.generated, &message)
-        });
-        self.accepted_last = outcome.is_ok();
-        if let (Some(cc), Ok(()), Some("vehicle_obu")) = (&mut self.cc, &outcome, kind) {
-            // A car heard, where its frame said it was.
-            cc.heard(now, rx.sender, rx.position);
-        }
-        let reports_queue = outcome.is_ok() && kind.is_some_and(|k| k != "vehicle_obu");
-        let s = match &outcome {
-            Ok(()) => self.stats.accept(sender, reports_queue),
-            Err(_) => self.stats.sender(sender, false, false),
-        };
-        if let Some(k) = kind {
-            s.kind.get_or_insert_with(|| k.to_owned());
-        }
-        s.received += 1;
-        if let Err(reason) = outcome {
-            s.dropped.count(&reason);
-            self.stats.dropped.count(&reason);
-            tracing::debug!(node = self.p.id.0, from = sender, reason = %reason, "dropped");
-        }
+        self.received(now, rx, wsm, result);
     }
 
     fn accepted_last(&self) -> bool {
-        self.accepted_last
+        false
+    }
+
+    fn poll_accepted(&mut self) -> Option<Bytes> {
+        self.accepted.pop_front()
     }
 
     fn poll_transmit(&mut self, _now: Instant) -> Option<Transmit> {
@@ -478,13 +515,46 @@ impl Node for ObuNode {
     }
 
     fn poll_timeout(&self) -> Option<Instant> {
-        if self.p.driven {
-            return (!self.done).then_some(self.next_bsm);
+        if self.done {
+            return None;
         }
-        (!self.done).then(|| self.next_control.min(self.next_bsm))
+        let verify = self.receive.next_work();
+        if self.receive.holds_control() {
+            // The old receiver's batch: the control loop waits for it.
+            return verify;
+        }
+        let own = if self.p.driven {
+            self.next_bsm
+        } else {
+            self.next_control.min(self.next_bsm)
+        };
+        Some(verify.map_or(own, |v| v.min(own)))
     }
 
     fn handle_timeout(&mut self, now: Instant) {
+        let first = self.receive.verifies_first();
+        if first {
+            self.drain_verified(now);
+        }
+        if !self.receive.holds_control() {
+            self.timers(now);
+        }
+        if !first {
+            self.drain_verified(now);
+        }
+    }
+}
+
+impl ObuNode {
+    /// What the verifier's budget allows at `now` of the frames waiting.
+    fn drain_verified(&mut self, now: Instant) {
+        while let Some((frame, result)) = self.receive.poll_verified(now) {
+            self.received(now, &frame.rx, &frame.wsm, result);
+        }
+    }
+
+    /// The control loop and the BSMs due at `now`.
+    fn timers(&mut self, now: Instant) {
         let mut steps = 0;
         while !self.done && !self.p.driven && self.next_control <= now {
             self.control();

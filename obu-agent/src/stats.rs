@@ -53,6 +53,9 @@ pub struct MessageStats {
     /// Its 1609.2 verifier (absent when it does not verify).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub verify: Option<VerifyCounts>,
+    /// Its receive queue (absent when it verifies inline or not at all).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub verify_queue: Option<v2x_node::security::QueueStats>,
     /// Its BSMs' congestion control (`[congestion] algorithm = "j2945_1"`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub congestion: Option<crate::congestion::CongestionStats>,

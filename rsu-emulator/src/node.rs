@@ -5,19 +5,24 @@
 use std::collections::VecDeque;
 use std::time::Duration;
 
+use bytes::Bytes;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 use v2x_codec::domain::Position;
 use v2x_codec::Message;
-use v2x_node::security::{Inbound, Outbound};
-use v2x_node::wsm::{self, DropReason, Implausible};
+use v2x_node::receive::{Offered, SecureReceive};
+use v2x_node::security::Outbound;
+use v2x_node::wsm::{DropReason, Implausible, Received};
 use v2x_node::{GeoPos, Instant, NodeId, RxInfo, Transmit, TxMeta};
 use v2x_scenario::{Road, Scenario, Sends};
 
 use crate::detect;
 use crate::params::{Camera, Role, SenderParams};
 use crate::stats::{SenderStats, MAX_TRACKED_VEHICLES};
+
+/// Accepted WSMs held for [`v2x_node::Node::poll_accepted`] at most.
+const ACCEPTED_HELD: usize = 64;
 
 /// An RSU or UAV-borne OBU.
 #[derive(Debug, Clone)]
@@ -53,10 +58,12 @@ pub struct SenderNode {
     pub(crate) outbox: VecDeque<Transmit>,
     /// Whether the last reception was accepted (what `--forward` gets).
     pub(crate) accepted_last: bool,
+    /// WSMs accepted off the receive queue, for [`v2x_node::Node::poll_accepted`].
+    pub(crate) accepted: VecDeque<Bytes>,
     pub(crate) stats: SenderStats,
     pub(crate) clock_step: Option<ClockStep>,
     pub(crate) outbound: Outbound,
-    pub(crate) inbound: Inbound,
+    pub(crate) receive: SecureReceive,
     pub(crate) detector: Option<detect::QueueDetector>,
     pub(crate) detect_from_bsm: bool,
     pub(crate) detect_from_loops: bool,
@@ -132,10 +139,11 @@ impl SenderNode {
             msg_cnt: 0,
             outbox: VecDeque::new(),
             accepted_last: false,
+            accepted: VecDeque::new(),
             stats: SenderStats::default(),
             clock_step: None,
             outbound: Outbound::new(&p.security),
-            inbound: Inbound::new(&p.security),
+            receive: SecureReceive::new(&p.security),
             detector: p.detection.map(detect::QueueDetector::new),
             detect_from_bsm: p.detect_from_bsm,
             detect_from_loops: p.detect_from_loops,
@@ -159,7 +167,8 @@ impl SenderNode {
     /// What it did so far.
     pub fn stats(&self) -> SenderStats {
         SenderStats {
-            verify: self.inbound.counts(),
+            verify: self.receive.inbound().counts(),
+            verify_queue: self.receive.queue_stats(),
             ..self.stats.clone()
         }
     }
@@ -275,9 +284,33 @@ impl SenderNode {
         let parsed = if rx.sender == self.id {
             Err(DropReason::Implausible(Implausible::OwnId))
         } else {
-            wsm::parse_wsm_secured(wsm, &mut self.inbound, now)
+            match self.receive.offer(now, rx, wsm) {
+                Offered::Queued => {
+                    self.accepted_last = false;
+                    return;
+                }
+                Offered::Done(parsed) => parsed,
+            }
         };
         self.accepted_last = parsed.is_ok();
+        self.received(now, rx, parsed);
+    }
+
+    /// Takes what the verifier's budget allows of the frames waiting.
+    pub(crate) fn drain_verified(&mut self, now: Instant) {
+        while let Some((frame, parsed)) = self.receive.poll_verified(now) {
+            if parsed.is_ok() {
+                self.accepted.push_back(frame.wsm.clone());
+                if self.accepted.len() > ACCEPTED_HELD {
+                    self.accepted.pop_front();
+                }
+            }
+            self.received(now, &frame.rx, parsed);
+        }
+    }
+
+    /// A frame's outcome, once verified (or refused before).
+    fn received(&mut self, now: Instant, rx: &RxInfo, parsed: Result<Received, DropReason>) {
         match parsed {
             Ok(r) => match r.message {
                 Message::BasicSafetyMessage(b) => {

@@ -4,6 +4,8 @@
 
 use std::time::Duration;
 
+use bytes::Bytes;
+
 use v2x_node::{GeoPos, Instant, Node, NodeId, RxInfo, Transmit};
 
 use crate::node::SenderNode;
@@ -57,11 +59,30 @@ impl Node for SenderNode {
         self.outbox.pop_front()
     }
 
+    fn poll_accepted(&mut self) -> Option<Bytes> {
+        self.accepted.pop_front()
+    }
+
     fn poll_timeout(&self) -> Option<Instant> {
-        Some(self.next_sh.map_or(self.next_qw, |sh| sh.min(self.next_qw)))
+        let own = self.next_sh.map_or(self.next_qw, |sh| sh.min(self.next_qw));
+        Some(self.receive.next_work().map_or(own, |v| v.min(own)))
     }
 
     fn handle_timeout(&mut self, now: Instant) {
+        let first = self.receive.verifies_first();
+        if first {
+            self.drain_verified(now);
+        }
+        self.timers(now);
+        if !first {
+            self.drain_verified(now);
+        }
+    }
+}
+
+impl SenderNode {
+    /// Its broadcasts due at `now`.
+    fn timers(&mut self, now: Instant) {
         self.fly(now);
         let sh_due = self.next_sh.is_some_and(|sh| now >= sh);
         self.zones_due |= sh_due && self.sends.tim;

@@ -35,6 +35,9 @@ pub struct SenderStats {
     /// Its 1609.2 verifier (absent when it does not verify).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub verify: Option<VerifyCounts>,
+    /// Its receive queue (absent when it verifies inline or not at all).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub verify_queue: Option<v2x_node::security::QueueStats>,
 }
 
 fn is_zero(n: &u64) -> bool {

@@ -210,6 +210,10 @@ pub async fn drive_with_input<N: Node, W: Write>(
             node.handle_timeout(now);
             let _ = position_tx.send(node.position());
         }
+        // What the node accepted off its receive queue.
+        while let Some(wsm) = node.poll_accepted() {
+            cfg.forward.forward(&wsm);
+        }
         while let Some(tx) = node.poll_transmit(now) {
             if let Some(tap) = &mut tap {
                 tap.sent(&tx);

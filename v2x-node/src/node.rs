@@ -102,6 +102,14 @@ pub trait Node {
         false
     }
 
+    /// A WSM accepted since the last call that [`Self::accepted_last`] did
+    /// not report (one verified later, off a receive queue): call until
+    /// `None` after every `handle_*` call, to forward them too. Default:
+    /// none.
+    fn poll_accepted(&mut self) -> Option<bytes::Bytes> {
+        None
+    }
+
     /// The next broadcast, if any. Call until `None` after every `handle_*`
     /// call.
     #[must_use]

@@ -17,6 +17,10 @@ use v2x_security::{
 
 use crate::types::Instant;
 
+pub mod queue;
+
+pub use queue::{Cost, QueueStats, ReceiverConfig, Scheduling};
+
 /// 1609.2 `Time64` (TAI µs since 2004) of a node's clock reading.
 pub fn time64(now: Instant) -> u64 {
     time64_from_unix_us(now.micros())
@@ -81,6 +85,11 @@ pub struct NodeSecurity {
     pub credential: Option<Credential>,
     /// Verifies every frame against this trust.
     pub trust: Option<Trust>,
+    /// Verifies behind a receive queue with a CPU budget
+    /// ([`queue::ReceiveQueue`]), when it verifies: what a node does on
+    /// time never waits for a verification. `None`: inline, as each frame
+    /// is received.
+    pub receiver: Option<ReceiverConfig>,
 }
 
 impl NodeSecurity {
@@ -149,6 +158,11 @@ impl Inbound {
     /// Whether frames are verified.
     pub fn verifies(&self) -> bool {
         self.verifier.is_some()
+    }
+
+    /// The verifier, when frames are verified.
+    pub fn verifier(&self) -> Option<&Verifier> {
+        self.verifier.as_ref()
     }
 
     /// The verifier's counters, when frames are verified.

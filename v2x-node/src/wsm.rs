@@ -13,6 +13,7 @@ use v2x_security::VerifyError;
 
 use crate::counts::{CounterKey, Counts};
 use crate::node::dbm_i8;
+use crate::security::queue::QueueDrop;
 use crate::security::{Inbound, Outbound};
 use crate::types::Instant;
 use crate::types::TxMeta;
@@ -100,6 +101,9 @@ pub enum DropReason {
         /// The signed headerInfo's PSID.
         spdu: u64,
     },
+    /// Let go by the receive queue before its verification.
+    #[error("receive queue: {}", .0.name())]
+    Queue(QueueDrop),
 }
 
 /// The counter key of a [`DropReason`]: its kind without the details.
@@ -126,6 +130,8 @@ pub enum DropKind {
     Security(&'static str),
     /// [`DropReason::PsidMismatch`].
     PsidMismatch,
+    /// [`DropReason::Queue`].
+    Queue(QueueDrop),
 }
 
 impl CounterKey for DropKind {
@@ -133,7 +139,8 @@ impl CounterKey for DropKind {
     /// `implausible_<check>`, `duplicate`, `unexpected_type`,
     /// `not_a_queue_advisory`, the 1609.2 result names
     /// (`spdu_crypto_verification_failure`, `signer_certificate_not_found`,
-    /// ...: [`VerifyError::NAMES`]) and `spdu_consistency_psid_mismatch`.
+    /// ...: [`VerifyError::NAMES`]), `spdu_consistency_psid_mismatch`,
+    /// `verify_queue_full` and `spdu_failed_before`.
     fn name(&self) -> Cow<'static, str> {
         match self {
             DropKind::Framing(k) => format!("framing_{k}").into(),
@@ -146,6 +153,7 @@ impl CounterKey for DropKind {
             DropKind::NotAQueueAdvisory => "not_a_queue_advisory".into(),
             DropKind::Security(name) => (*name).into(),
             DropKind::PsidMismatch => "spdu_consistency_psid_mismatch".into(),
+            DropKind::Queue(why) => why.name().into(),
         }
     }
 }
@@ -164,6 +172,7 @@ impl DropReason {
             DropReason::NotAQueueAdvisory => DropKind::NotAQueueAdvisory,
             DropReason::Security(e) => DropKind::Security(e.name()),
             DropReason::PsidMismatch { .. } => DropKind::PsidMismatch,
+            DropReason::Queue(why) => DropKind::Queue(*why),
         }
     }
 

@@ -326,12 +326,32 @@ pub fn check(s: &Scenario) -> Result<(), OutOfRange> {
         Range::closed(1.0, 3_600_000.0),
     );
     c.field("security.max_ahead_ms", sec.max_ahead_ms as f64, HOUR_MS);
+    c.field(
+        "security.verify_cpu_share",
+        sec.verify_cpu_share,
+        Range::above(0.0, 1.0),
+    );
+    c.field(
+        "security.verify_cost_us",
+        f64::from(sec.verify_cost_us),
+        Range::closed(1.0, 1.0e6),
+    );
+    c.field(
+        "security.chain_cost_us",
+        f64::from(sec.chain_cost_us),
+        Range::closed(0.0, 1.0e6),
+    );
+    c.field(
+        "security.verify_queue_frames",
+        f64::from(sec.verify_queue_frames),
+        Range::closed(1.0, 65_536.0),
+    );
     for (i, a) in s.attacker.iter().enumerate() {
         c.field(format!("attacker.{i}.position_m"), a.position_m, ALONG);
         c.field(
             format!("attacker.{i}.rate_hz"),
             a.rate_hz,
-            Range::above(0.0, 1000.0),
+            Range::above(0.0, 100_000.0),
         );
         c.field(format!("attacker.{i}.delay_ms"), a.delay_ms as f64, HOUR_MS);
         c.field(format!("attacker.{i}.lead_m"), a.lead_m, OFFSET);

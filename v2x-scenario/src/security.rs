@@ -43,6 +43,41 @@ pub struct SecurityTable {
     /// Furthest generationTime a receiver accepts, ms after its clock
     /// (clock skew; wall time between processes).
     pub max_ahead_ms: u64,
+    /// How a verifying node schedules its verifications: `fair` (default:
+    /// a receive queue with a CPU budget, flows by signer and sender) or
+    /// `fifo` (the receiver before it: arrival order, the control loop
+    /// waiting for each batch; for experiments).
+    pub receiver: ReceiverKind,
+    /// Share of one CPU a verifying node's verifier may use (`fair`).
+    pub verify_cpu_share: f64,
+    /// Modelled CPU of one signature verification, µs (in-process runs;
+    /// processes measure theirs).
+    pub verify_cost_us: u32,
+    /// Modelled CPU of one certificate-chain verification, µs.
+    pub chain_cost_us: u32,
+    /// Frames waiting for verification at most, all senders together.
+    pub verify_queue_frames: u32,
+}
+
+/// `[security] receiver`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ReceiverKind {
+    /// A receive queue with a CPU budget, scheduled fairly.
+    #[default]
+    Fair,
+    /// Arrival order; the control loop waits for verification.
+    Fifo,
+}
+
+impl ReceiverKind {
+    /// `fair` or `fifo`.
+    pub const fn name(self) -> &'static str {
+        match self {
+            ReceiverKind::Fair => "fair",
+            ReceiverKind::Fifo => "fifo",
+        }
+    }
 }
 
 impl Default for SecurityTable {
@@ -52,6 +87,11 @@ impl Default for SecurityTable {
             pki: None,
             max_age_ms: 2_000,
             max_ahead_ms: 500,
+            receiver: ReceiverKind::Fair,
+            verify_cpu_share: 0.5,
+            verify_cost_us: 100,
+            chain_cost_us: 300,
+            verify_queue_frames: 1024,
         }
     }
 }
@@ -76,10 +116,17 @@ pub enum AttackKind {
     /// compromised RSU, which only the plausibility and consistency checks
     /// and fusion's count of independent sources can stop.
     Insider,
+    /// Signed SPDUs that each cost a verification before they can be
+    /// refused, at `rate_hz`, in turn: a made-up certificate naming the
+    /// receivers' authorization CA (a chain verification each), and the
+    /// genuine RSU certificate's digest with a random signature (a
+    /// signature verification each).
+    VerifyFlood,
 }
 
 impl AttackKind {
-    /// `forge`, `alter`, `replay` or `wrong_psid`.
+    /// `forge`, `alter`, `replay`, `wrong_psid`, `insider` or
+    /// `verify_flood`.
     pub const fn name(self) -> &'static str {
         match self {
             AttackKind::Forge => "forge",
@@ -87,6 +134,7 @@ impl AttackKind {
             AttackKind::Replay => "replay",
             AttackKind::WrongPsid => "wrong_psid",
             AttackKind::Insider => "insider",
+            AttackKind::VerifyFlood => "verify_flood",
         }
     }
 }

@@ -38,7 +38,9 @@ pub use pki::{
 };
 pub use sign::{Signer, SignerForm, SignerPolicy};
 pub use spdu::{decode_spdu, encode_spdu, parse_signed, FormError, SignedSpdu, SignerRef};
-pub use verify::{Verified, Verifier, VerifierConfig, VerifierStats, VerifyError};
+pub use verify::{
+    Verified, Verifier, VerifierConfig, VerifierStats, VerifyError, CHAIN_SIGNATURE_INVALID,
+};
 
 // The key types in this crate's API (p256's).
 pub use p256::ecdsa::{SigningKey, VerifyingKey};

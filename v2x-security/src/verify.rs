@@ -166,6 +166,11 @@ fn cert_error(e: CertError) -> VerifyError {
     }
 }
 
+/// The [`VerifyError::CertificateChainInvalid`] reason of a certificate
+/// whose issuer's signature was checked and does not verify (the one
+/// refusal of a chain that cost an ECDSA verification).
+pub const CHAIN_SIGNATURE_INVALID: &str = "issuer signature does not verify";
+
 /// The verifier's limits.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct VerifierConfig {
@@ -355,6 +360,13 @@ impl Verifier {
         self.cache.len()
     }
 
+    /// Whether the certificate `id` is trusted or cached (an SPDU it signs
+    /// costs one signature verification, no chain verification). Changes
+    /// no counter.
+    pub fn knows(&self, id: &Id8) -> bool {
+        self.trusted.contains_key(id) || self.cache.contains_key(id)
+    }
+
     /// Verifies `spdu` (a COER `Ieee1609Dot2Data`) at the receiver's time
     /// `now_us` (Time64).
     pub fn verify<'a>(&mut self, spdu: &'a [u8], now_us: u64) -> Result<Verified<'a>, VerifyError> {
@@ -506,7 +518,7 @@ impl Verifier {
             None => verify_certificate_signature(certificate, &issuer.key, Some(&issuer.hash)),
         };
         if !signed {
-            return Err(invalid("issuer signature does not verify"));
+            return Err(invalid(CHAIN_SIGNATURE_INVALID));
         }
         self.stats.chains_verified += 1;
         Ok(info)

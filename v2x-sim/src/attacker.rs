@@ -11,7 +11,9 @@
 //! - `alter`: every queue report it overhears (not BSMs), one random bit of
 //!   its MessageFrame flipped, sent again at once;
 //! - `replay`: every queue report it overhears, sent again unchanged
-//!   `delay_ms` later.
+//!   `delay_ms` later;
+//! - `verify_flood`: `rate_hz` signed SPDUs a second that each cost a
+//!   verification before refusal ([`crate::flood`]).
 //!
 //! At most `rate_hz` frames per second go out; what it cannot send is
 //! counted as skipped. In `unsecured` mode the forged reports go out
@@ -31,6 +33,7 @@ use v2x_scenario::{AttackKind, Attacker, Scenario, SecurityMode, Sends};
 use v2x_security::pki::{Role, PSID_SPAT};
 use v2x_security::Pki;
 
+use crate::flood::VerifyFlood;
 use crate::keys::Keys;
 
 /// Overheard frames held for `replay` at most (older ones are let go).
@@ -68,6 +71,8 @@ pub struct AttackerNode {
     channel: u8,
     /// `forge`, `wrong_psid`: the lying sender.
     liar: Option<SenderNode>,
+    /// `verify_flood`: its frames, and when the next goes.
+    flood: Option<(VerifyFlood, Instant)>,
     /// `alter`, `replay`: frames to send and when.
     pending: VecDeque<(Instant, Bytes)>,
     delay: Duration,
@@ -123,14 +128,29 @@ impl AttackerNode {
                 },
                 security: NodeSecurity {
                     credential,
-                    trust: None,
+                    ..NodeSecurity::default()
                 },
                 ..SenderParams::rsu_like(scenario, a.id, epoch, scenario.run.psid)
             };
             SenderNode::new(params)
         });
+        let flood = (a.kind == AttackKind::VerifyFlood).then(|| {
+            let key = v2x_security::pki::derive_key(
+                scenario.run.seed ^ u64::from(a.id),
+                "verify-flood attacker",
+            );
+            let flood = VerifyFlood::new(
+                &keys.credential(Role::Rsu, 0),
+                key,
+                scenario.run.psid,
+                scenario.link.channel,
+                scenario.link.tx_power_dbm,
+            );
+            (flood, epoch)
+        });
         AttackerNode {
             kind: a.kind,
+            flood,
             id: NodeId(a.id),
             position: GeoPos::new(p.lat, p.lon),
             tx_power_dbm: scenario.link.tx_power_dbm,
@@ -196,7 +216,7 @@ impl Node for AttackerNode {
     }
 
     fn handle_receive(&mut self, now: Instant, _rx: &RxInfo, wsm: &[u8]) {
-        if self.liar.is_some() || !is_report(wsm) {
+        if self.liar.is_some() || self.flood.is_some() || !is_report(wsm) {
             return;
         }
         self.stats.heard += 1;
@@ -215,6 +235,27 @@ impl Node for AttackerNode {
     fn poll_transmit(&mut self, now: Instant) -> Option<Transmit> {
         if let Some(l) = &mut self.liar {
             return l.poll_transmit(now);
+        }
+        if let Some((flood, next)) = &mut self.flood {
+            if *next > now {
+                return None;
+            }
+            // One frame per turn; the rest of those due on later turns.
+            *next = (*next + self.min_gap).max(now);
+            let wsm = flood.frame(now, &mut self.rng);
+            self.seq = self.seq.wrapping_add(1);
+            self.stats.sent += 1;
+            return Some(Transmit {
+                meta: TxMeta {
+                    sender: self.id,
+                    seq: self.seq,
+                    tx_time: now,
+                    position: self.position,
+                    tx_power_dbm: self.tx_power_dbm,
+                    channel: self.channel,
+                },
+                wsm,
+            });
         }
         while let Some((due, _)) = self.pending.front() {
             if *due > now {
@@ -244,6 +285,9 @@ impl Node for AttackerNode {
     }
 
     fn poll_timeout(&self) -> Option<Instant> {
+        if let Some((_, next)) = &self.flood {
+            return Some(*next);
+        }
         match &self.liar {
             Some(l) => l.poll_timeout(),
             None => self.pending.front().map(|(due, _)| *due),

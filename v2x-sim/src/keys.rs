@@ -15,8 +15,8 @@
 
 use std::path::Path;
 
-use v2x_node::security::{NodeSecurity, Trust};
-use v2x_scenario::{Scenario, SecurityMode};
+use v2x_node::security::{Cost, NodeSecurity, ReceiverConfig, Scheduling, Trust};
+use v2x_scenario::{ReceiverKind, Scenario, SecurityMode, SecurityTable};
 pub use v2x_security::pki::Role;
 use v2x_security::{Credential, Pki, VerifierConfig, VerifyError};
 
@@ -53,7 +53,34 @@ pub struct Keys {
     /// The PKI, with the folder's end entities when loaded from one.
     pki: LoadedPki,
     trust: Trust,
+    receiver: ReceiverConfig,
     extra_psid: u64,
+}
+
+/// The receive queue of a verifying node, as `[security]` sets it: on the
+/// fixed cost model (processes switch to measured costs,
+/// [`ReceiverConfig::on_wall_clock`]).
+pub fn receiver_config(sec: &SecurityTable) -> ReceiverConfig {
+    let cost = Cost::Fixed {
+        signature_us: sec.verify_cost_us,
+        chain_us: sec.chain_cost_us,
+    };
+    let frames = sec.verify_queue_frames as usize;
+    match sec.receiver {
+        ReceiverKind::Fair => ReceiverConfig {
+            scheduling: Scheduling::Fair,
+            share: sec.verify_cpu_share,
+            cost,
+            max_queued: frames,
+            ..ReceiverConfig::default()
+        },
+        ReceiverKind::Fifo => ReceiverConfig {
+            cost,
+            max_queued: frames,
+            max_per_source: frames,
+            ..ReceiverConfig::fifo()
+        },
+    }
 }
 
 impl Keys {
@@ -95,6 +122,7 @@ impl Keys {
             mode: sec.mode,
             pki,
             trust,
+            receiver: receiver_config(sec),
             extra_psid: u64::from(scenario.run.psid),
         })
     }
@@ -152,6 +180,14 @@ impl Keys {
             SecurityMode::Signed => NodeSecurity {
                 credential: Some(self.credential(role, index)),
                 trust: verifies.then(|| self.trust.clone()),
+                receiver: verifies.then(|| match role {
+                    // RSUs and the UAV do nothing else: all of a CPU.
+                    Role::Rsu | Role::Uav => ReceiverConfig {
+                        share: 1.0,
+                        ..self.receiver
+                    },
+                    _ => self.receiver,
+                }),
             },
         }
     }

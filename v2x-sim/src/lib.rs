@@ -22,6 +22,7 @@
 
 pub mod attacker;
 #[doc(hidden)]
+pub mod flood;
 pub mod fuzzing;
 pub mod keys;
 pub mod pki_files;

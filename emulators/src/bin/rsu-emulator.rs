@@ -110,6 +110,10 @@ fn run() -> anyhow::Result<()> {
     let mut params = SenderParams { security, ..base };
     // Clock skew is wall time: the window's tolerance scales with time.
     params.security.trust = params.security.trust.map(|t| t.at_time_scale(clock.scale));
+    params.security.receiver = params
+        .security
+        .receiver
+        .map(|r| r.on_wall_clock(clock.scale));
     let mut node = SenderNode::new(params);
     if let Some(offset_ms) = args.clock_step_ms {
         anyhow::ensure!(
