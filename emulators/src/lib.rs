@@ -238,8 +238,11 @@ pub fn peak_rss_kib() -> Option<u64> {
     line.split_whitespace().nth(1)?.parse().ok()
 }
 
-/// A capture file for `--pcap`, if one was asked for.
-pub type PcapFile = v2x_io::pcap::WsmPcapWriter<std::io::BufWriter<std::fs::File>>;
+/// A capture file for `--pcap`, if one was asked for: unbuffered, so that
+/// each record reaches the file in one write(2) as it is made, and a
+/// process killed at any moment (SIGKILL) leaves every record it captured
+/// up to then, whole (a `BufWriter` would lose the records it held).
+pub type PcapFile = v2x_io::pcap::WsmPcapWriter<std::fs::File>;
 
 impl CommonArgs {
     /// Opens the `--pcap` capture, if given.
@@ -250,9 +253,10 @@ impl CommonArgs {
         };
         let file = std::fs::File::create(path)
             .with_context(|| format!("cannot create {}", path.display()))?;
-        Ok(Some(v2x_io::pcap::WsmPcapWriter::new(
-            std::io::BufWriter::new(file),
-        )?))
+        Ok(Some(
+            v2x_io::pcap::WsmPcapWriter::new(file)
+                .with_context(|| format!("--pcap {}", path.display()))?,
+        ))
     }
 
     /// Runs `node` on UDP multicast with these flags until `done(node)` or
