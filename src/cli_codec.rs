@@ -160,6 +160,9 @@ pub struct Summary {
     pub ok: usize,
     /// Lines that failed.
     pub failed: usize,
+    /// Whether the input, a capture, ended in a record cut short (its
+    /// writer stopped part-way through it): read up to it, not a failure.
+    pub cut_short: bool,
 }
 
 fn open_input(file: &Option<PathBuf>) -> anyhow::Result<Box<dyn BufRead>> {
@@ -340,6 +343,10 @@ pub fn decode_stream_with(
         let mut reader = pcap_file::pcap::PcapReader::new(input).context("not a pcap file")?;
         let mut number = 0;
         while let Some(packet) = reader.next_packet() {
+            if packet.as_ref().is_err_and(v2x_io::pcap::cut_short) {
+                summary.cut_short = true;
+                break;
+            }
             number += 1;
             let result = packet
                 .map_err(|e| LineError::new("input", format!("pcap: {e}")))
@@ -424,6 +431,13 @@ pub fn decode_cmd(args: DecodeArgs) -> anyhow::Result<ExitCode> {
     let mut out = BufWriter::new(stdout.lock());
     let summary = decode_stream_with(input, &mut out, args.input, args.format, &mut dot2)?;
     out.flush()?;
+    if summary.cut_short {
+        let name = args.file.as_deref().unwrap_or("-".as_ref()).display();
+        eprintln!(
+            "v2x decode: {name}: the capture ends in a record cut short (its writer stopped \
+             part-way through it); read up to it"
+        );
+    }
     if summary.failed > 0 {
         eprintln!(
             "v2x decode: {} of {} frame(s) failed",

@@ -152,10 +152,17 @@ impl Capture {
     fn advance(&mut self, stats: &mut ReadStats) {
         self.next = None;
         while let Some(packet) = self.reader.next_packet() {
-            let Ok(packet) = packet else {
-                tracing::warn!(capture = %self.path.display(), "record cut short: the capture ends there");
-                stats.truncated += 1;
-                return;
+            let packet = match packet {
+                Ok(packet) => packet,
+                Err(e) => {
+                    if v2x_io::pcap::cut_short(&e) {
+                        tracing::warn!(capture = %self.path.display(), "record cut short: the capture ends there");
+                    } else {
+                        tracing::warn!(capture = %self.path.display(), error = %e, "unreadable record: the capture ends there");
+                    }
+                    stats.truncated += 1;
+                    return;
+                }
             };
             let data = &packet.data;
             let Ok(wsm) = v2x_io::pcap::wsm_from_radiotap(data) else {

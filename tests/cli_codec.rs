@@ -262,6 +262,45 @@ fn encode_rejects_out_of_range_values_naming_the_field() {
     );
 }
 
+/// A capture whose last record is cut short (its writer killed part-way
+/// through it, in the record header or in the packet): every whole record is
+/// decoded, the cut one is reported on stderr and skipped, and the run
+/// succeeds, as `v2x replay` reads such a capture.
+#[test]
+fn decode_reads_a_capture_up_to_a_record_cut_short() {
+    let sample =
+        std::fs::read(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("pcaps/rsu-1.pcap")).unwrap();
+    // The first three records, whole (big- or little-endian header).
+    let word = |at: usize| {
+        let b: [u8; 4] = sample[at..at + 4].try_into().unwrap();
+        if sample[..4] == [0xA1, 0xB2, 0xC3, 0xD4] {
+            u32::from_be_bytes(b)
+        } else {
+            u32::from_le_bytes(b)
+        }
+    };
+    let mut ends = vec![24];
+    for _ in 0..3 {
+        let at = *ends.last().unwrap();
+        ends.push(at + 16 + word(at + 8) as usize);
+    }
+    let dir = tempfile::tempdir().unwrap();
+    for cut in [5, 16, 30] {
+        let path = dir.path().join(format!("cut-{cut}.pcap"));
+        std::fs::write(&path, &sample[..ends[2] + cut]).unwrap();
+        let out = v2x(&["decode", "--input", "pcap", path.to_str().unwrap()], b"");
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(out.status.success(), "cut at {cut}: {stderr}");
+        let lines = json_lines(&out);
+        assert_eq!(lines.len(), 2, "cut at {cut}: the two whole records");
+        assert!(lines.iter().all(|l| l["type"].is_string()), "{lines:?}");
+        assert!(
+            stderr.contains("cut-") && stderr.contains("record cut short"),
+            "cut at {cut}: {stderr}"
+        );
+    }
+}
+
 #[test]
 fn decode_reads_the_sample_captures() {
     for node in ["obu-100", "rsu-1", "uav-2"] {
