@@ -1,7 +1,11 @@
 //! A signed `v2x run` end to end: a PKI folder from `v2x pki init` used by
 //! the run (`security.pki`) gives the same bytes as the PKI derived from the
 //! same seed; the run writes the certificates it used to `OUT/pki/`; and
-//! `v2x decode --trust OUT/pki` verifies every frame of its captures.
+//! `v2x decode --trust OUT/pki` verifies every frame of its captures; and
+//! `metrics.json` says which nodes signed on seed-derived keys when the
+//! folder lacked their end entities, in process and in the OBU agent.
+
+mod support;
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -118,4 +122,117 @@ fn a_pki_folder_runs_verifies_and_matches_the_seeded_pki() {
         pcap.to_str().unwrap(),
     ]);
     assert!(text.lines().all(|l| l.contains("\"verified\":false")));
+}
+
+fn metrics(path: &Path) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+fn pki_init(dir: &Path, extra: &[&str]) {
+    let mut args = vec!["pki", "init", "--out", dir.to_str().unwrap()];
+    args.extend(extra);
+    v2x(&args);
+}
+
+/// In process, a folder lacking some signing nodes' end entities (those are
+/// issued from its authorization CA on seed-derived keys) is
+/// `"folder+seeded"` with those nodes named; a folder holding every one is
+/// `"folder"`.
+#[test]
+fn a_folder_lacking_end_entities_is_reported_folder_plus_seeded() {
+    let dir = tempfile::tempdir().unwrap();
+    // rsu-0 missing, vehicle-0..3 present: the ego and cars 0..2
+    // (vehicle-1..3) from the folder, cars 3..5 (vehicle-4..6) not.
+    let lacking = dir.path().join("lacking");
+    pki_init(&lacking, &["--rsus", "0", "--vehicles", "4"]);
+    let full = dir.path().join("full");
+    pki_init(&full, &["--rsus", "1", "--vehicles", "7"]);
+    for (folder, keys, seeded) in [
+        (
+            &lacking,
+            "folder+seeded",
+            Some(serde_json::json!({"count": 4, "names": ["rsu-0", "vehicle-4..vehicle-6"]})),
+        ),
+        (&full, "folder", None),
+    ] {
+        let out = dir.path().join(format!("out-{keys}"));
+        v2x(&[
+            "run",
+            "scenarios/scale.toml",
+            "--profile",
+            "single-sigmoid",
+            "--out",
+            out.to_str().unwrap(),
+            "--set",
+            &format!("security.pki={}", folder.display()),
+            "--set",
+            "traffic.vehicles=6",
+            "--set",
+            "run.duration_s=3",
+        ]);
+        let m = metrics(&out.join("single-sigmoid/metrics.json"));
+        assert_eq!(m["keys"], keys, "{}", m["keys"]);
+        assert_eq!(
+            m.get("seeded_keys").cloned(),
+            seeded,
+            "{}",
+            m["seeded_keys"]
+        );
+    }
+}
+
+/// The OBU agent on a folder without vehicle-0 is refused, naming it;
+/// with --insecure-seeded-keys it runs and its metrics.json says
+/// `"folder+seeded"`, naming vehicle-0 (with it: `"folder"`).
+#[test]
+fn the_obu_agent_reports_its_own_seed_derived_key() {
+    support::in_netns("the_obu_agent_reports_its_own_seed_derived_key", || {
+        let dir = tempfile::tempdir().unwrap();
+        let lacking = dir.path().join("lacking");
+        pki_init(&lacking, &["--vehicles", "0"]);
+        let full = dir.path().join("full");
+        pki_init(&full, &["--vehicles", "1"]);
+        let obu = |folder: &Path, insecure: bool, out: &Path| {
+            let mut cmd = Command::new(support::sibling_bin("obu-agent"));
+            cmd.current_dir(root())
+                .args(["--scenario", "scenarios/quick.toml"])
+                .arg("--pki")
+                .arg(folder)
+                .args(["--time-scale", "20", "--set", "run.duration_s=10"])
+                .arg("--out")
+                .arg(out);
+            if insecure {
+                cmd.arg("--insecure-seeded-keys");
+            }
+            cmd.output().unwrap()
+        };
+        let refused = obu(&lacking, false, &dir.path().join("refused"));
+        let err = String::from_utf8_lossy(&refused.stderr);
+        assert!(!refused.status.success());
+        assert!(err.contains("no vehicle-0.oer"), "{err}");
+        for (folder, keys, seeded) in [
+            (
+                &lacking,
+                "folder+seeded",
+                Some(serde_json::json!({"count": 1, "names": ["vehicle-0"]})),
+            ),
+            (&full, "folder", None),
+        ] {
+            let out = dir.path().join(format!("out-{keys}"));
+            let ran = obu(folder, true, &out);
+            assert!(
+                ran.status.success(),
+                "{}",
+                String::from_utf8_lossy(&ran.stderr)
+            );
+            let m = metrics(&out.join("metrics.json"));
+            assert_eq!(m["keys"], keys, "{}", m["keys"]);
+            assert_eq!(
+                m.get("seeded_keys").cloned(),
+                seeded,
+                "{}",
+                m["seeded_keys"]
+            );
+        }
+    });
 }

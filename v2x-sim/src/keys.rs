@@ -40,10 +40,80 @@ pub enum KeyOrigin {
     /// Derived from `run.seed`: reproducible, and known to anyone with the
     /// scenario (in-process runs and sweeps: a closed world).
     Seeded,
-    /// A PKI folder's root and authorization CA (`security.pki`).
+    /// A PKI folder (`security.pki`): its root and authorization CA, and
+    /// every signing node's end entity.
     Folder,
+    /// A PKI folder's root and authorization CA, but some signing nodes'
+    /// end entities are not in it: those were issued by its authorization
+    /// CA on keys derived from `run.seed` ([`SeededKeys`] names them).
+    #[serde(rename = "folder+seeded")]
+    FolderAndSeeded,
     /// Drawn from the OS's random source in this process.
     Random,
+}
+
+/// The signing nodes of a run on a PKI folder whose keys were derived from
+/// `run.seed` (the folder lacks their end entity): `metrics.json`'s
+/// `"seeded_keys"`, with `"keys": "folder+seeded"`.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
+pub struct SeededKeys {
+    /// How many.
+    pub count: u64,
+    /// Their names (`rsu-0`, `uav-0`, `vehicle-3`), in the scenario's
+    /// order (RSUs, UAV, ego, cars); a run of consecutive indices of a role
+    /// as one range, both ends included: `vehicle-1..vehicle-40`.
+    pub names: Vec<String>,
+}
+
+/// Where a run's signing keys came from (`metrics.json`'s `"keys"` and
+/// `"seeded_keys"`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct KeyReport {
+    /// The origin.
+    pub origin: KeyOrigin,
+    /// With [`KeyOrigin::FolderAndSeeded`], the nodes on seed-derived keys.
+    pub seeded: Option<SeededKeys>,
+}
+
+impl KeyReport {
+    /// The report of a run on keys whose CAs came from `origin`, `seeded`
+    /// being the signing nodes whose credentials have seed-derived keys
+    /// ([`Keys::is_seeded`]), in the scenario's order. Only a folder's run
+    /// lists them: without one, every key is seeded (or random).
+    pub fn new(origin: KeyOrigin, seeded: &[(Role, u32)]) -> Self {
+        if origin != KeyOrigin::Folder || seeded.is_empty() {
+            return KeyReport {
+                origin,
+                seeded: None,
+            };
+        }
+        let mut ranges: Vec<(Role, u32, u32)> = Vec::new();
+        for &(role, index) in seeded {
+            match ranges.last_mut() {
+                Some((r, _, end)) if *r == role && end.checked_add(1) == Some(index) => {
+                    *end = index;
+                }
+                _ => ranges.push((role, index, index)),
+            }
+        }
+        let names = ranges
+            .into_iter()
+            .map(|(role, a, b)| {
+                if a == b {
+                    format!("{}-{a}", role.name())
+                } else {
+                    format!("{0}-{a}..{0}-{b}", role.name())
+                }
+            })
+            .collect();
+        KeyReport {
+            origin: KeyOrigin::FolderAndSeeded,
+            seeded: Some(SeededKeys {
+                count: seeded.len() as u64,
+                names,
+            }),
+        }
+    }
 }
 
 /// The scenario's credentials and trust.
@@ -104,7 +174,8 @@ impl Keys {
         self.mode
     }
 
-    /// Where the keys come from.
+    /// Where the CAs come from (the end entities may not all: see
+    /// [`Keys::report`]).
     pub fn origin(&self) -> KeyOrigin {
         if self.pki.is_from_folder() {
             KeyOrigin::Folder
@@ -113,6 +184,17 @@ impl Keys {
         } else {
             KeyOrigin::Random
         }
+    }
+
+    /// Where the keys of the nodes signing as `signers` come from: a
+    /// folder's run on a seed-derived key for any of them is
+    /// `folder+seeded`, naming those.
+    pub fn report(&self, signers: impl IntoIterator<Item = (Role, u32)>) -> KeyReport {
+        let seeded: Vec<(Role, u32)> = signers
+            .into_iter()
+            .filter(|&(role, index)| self.is_seeded(role, index))
+            .collect();
+        KeyReport::new(self.origin(), &seeded)
     }
 
     /// Whether the credential of the `index`-th node of `role` has a key
@@ -194,5 +276,43 @@ impl Keys {
             out.push((format!("vehicle-{k}"), self.credential(Role::Vehicle, k)));
         }
         out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_folder_with_seeded_end_entities_names_them_in_ranges() {
+        let seeded = [
+            (Role::Rsu, 0),
+            (Role::Uav, 0),
+            (Role::Vehicle, 4),
+            (Role::Vehicle, 5),
+            (Role::Vehicle, 6),
+            (Role::Vehicle, 9),
+        ];
+        let report = KeyReport::new(KeyOrigin::Folder, &seeded);
+        assert_eq!(report.origin, KeyOrigin::FolderAndSeeded);
+        let s = report.seeded.unwrap();
+        assert_eq!(s.count, 6);
+        assert_eq!(
+            s.names,
+            ["rsu-0", "uav-0", "vehicle-4..vehicle-6", "vehicle-9"]
+        );
+        assert_eq!(
+            serde_json::to_value(KeyOrigin::FolderAndSeeded).unwrap(),
+            "folder+seeded"
+        );
+        // Every end entity from the folder; no folder: nothing listed.
+        assert_eq!(
+            KeyReport::new(KeyOrigin::Folder, &[]),
+            KeyReport {
+                origin: KeyOrigin::Folder,
+                seeded: None
+            }
+        );
+        assert_eq!(KeyReport::new(KeyOrigin::Seeded, &seeded).seeded, None);
     }
 }

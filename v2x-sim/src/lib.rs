@@ -30,7 +30,7 @@ pub mod run;
 pub mod traffic;
 pub mod world;
 
-pub use keys::{KeyOrigin, Keys, KeysError};
+pub use keys::{KeyOrigin, KeyReport, Keys, KeysError, SeededKeys};
 pub use report::{LinkReport, RunReport, RuntimeReport, SenderReport};
 pub use run::{error_text, run_profile, run_profile_partial, ProfileRun, Stopped};
 pub use world::{Emulation, World, WorldError};

@@ -130,9 +130,27 @@ pub struct RunReport {
     /// Where the signing keys came from: `"seeded"` (derived from
     /// `run.seed`, reproducible and known to anyone with the scenario: the
     /// in-process world is closed), `"folder"` (a PKI folder,
-    /// `security.pki`) or `"random"`; absent when unsecured.
+    /// `security.pki`, holding every signing node's end entity),
+    /// `"folder+seeded"` (a PKI folder's CAs, but some nodes' end entities
+    /// issued on keys derived from `run.seed`: `seeded_keys` names them) or
+    /// `"random"`; absent when unsecured.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub keys: Option<crate::keys::KeyOrigin>,
+    /// With `"keys": "folder+seeded"`, the signing nodes on seed-derived
+    /// keys: `count` and `names` (`rsu-0`, `vehicle-1..vehicle-40`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub seeded_keys: Option<crate::keys::SeededKeys>,
+}
+
+impl RunReport {
+    /// This report with `keys`' `"keys"` and `"seeded_keys"`.
+    pub fn with_keys(self, keys: Option<&crate::keys::KeyReport>) -> Self {
+        RunReport {
+            keys: keys.map(|k| k.origin),
+            seeded_keys: keys.and_then(|k| k.seeded.clone()),
+            ..self
+        }
+    }
 }
 
 impl RunReport {
@@ -152,6 +170,7 @@ impl RunReport {
             partial: None,
             partial_until_s: None,
             keys: None,
+            seeded_keys: None,
         }
     }
 

@@ -35,7 +35,7 @@ impl ProfileRun {
                 .traffic
                 .clone()
                 .filter(|t| t.bsm_sent > 0 || t.received > 0);
-            report.keys = e.keys;
+            report = report.with_keys(e.keys.as_ref());
         }
         report
     }

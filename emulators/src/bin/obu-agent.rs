@@ -56,7 +56,9 @@ fn run() -> anyhow::Result<()> {
     let keys = args
         .common
         .keys(&scenario, v2x_sim::keys::Role::Vehicle, 0)?;
-    let key_origin = (keys.mode() == v2x_scenario::SecurityMode::Signed).then(|| keys.origin());
+    // This process signs as vehicle-0 alone.
+    let key_report = (keys.mode() == v2x_scenario::SecurityMode::Signed)
+        .then(|| keys.report([(v2x_sim::keys::Role::Vehicle, 0)]));
     let mut node = ObuNode::new(
         ObuParams {
             security: keys.ego(),
@@ -80,8 +82,7 @@ fn run() -> anyhow::Result<()> {
             messages: Some(messages),
             partial: Some(true),
             partial_until_s: Some(node.samples().last().map_or(0.0, |s| s.t_s)),
-            keys: key_origin,
-            ..RunReport::metrics_only(metrics)
+            ..RunReport::metrics_only(metrics).with_keys(key_report.as_ref())
         };
         if let Err(e) = write_outputs(&out, node, &partial) {
             tracing::warn!(error = %e, "cannot write the outputs so far");
@@ -100,8 +101,7 @@ fn run() -> anyhow::Result<()> {
         link: Some(LinkReport::Transport((&report.transport).into())),
         runtime: Some(runtime.clone()),
         forward: (!report.forward.is_empty()).then(|| report.forward.clone()),
-        keys: key_origin,
-        ..RunReport::metrics_only(metrics.clone())
+        ..RunReport::metrics_only(metrics.clone()).with_keys(key_report.as_ref())
     };
     write_outputs(&out, &node, &summary)
         .with_context(|| format!("cannot write the outputs in {}", out.display()))?;

@@ -48,7 +48,7 @@ use v2x_radio::Medium;
 use v2x_scenario::{Scenario, SecurityMode, TrafficReceive};
 
 use crate::attacker::AttackerNode;
-use crate::keys::{KeyOrigin, Keys};
+use crate::keys::{Keys, Role};
 use cars::Fleet;
 use node::AnyNode;
 use outcome::{Ending, InRange};
@@ -78,8 +78,9 @@ pub struct World {
     sumo: Option<SumoCars>,
     in_range: InRange,
     now: Instant,
-    /// Where the signing keys came from (`None`: unsecured).
-    keys: Option<KeyOrigin>,
+    /// The signing keys and the nodes signing with them, but SUMO's cars
+    /// (`None`: unsecured).
+    keys: Option<(Keys, Vec<(Role, u32)>)>,
 }
 
 impl World {
@@ -132,12 +133,20 @@ impl World {
             p.security = security;
             AnyNode::Sender(wrap(SenderNode::new(p)))
         };
+        // The nodes signing with the scenario's keys, as (role, index):
+        // every node but the attackers (keys of their own).
+        let mut signers = Vec::new();
         for i in 0..scenario.rsu.len() {
-            nodes.extend(
-                SenderParams::rsu(scenario, i, epoch, psid).map(|p| sender(p, keys.rsu(i))),
-            );
+            if let Some(p) = SenderParams::rsu(scenario, i, epoch, psid) {
+                signers.push((Role::Rsu, i as u32));
+                nodes.push(sender(p, keys.rsu(i)));
+            }
         }
-        nodes.extend(SenderParams::uav(scenario, epoch, psid).map(|p| sender(p, keys.uav())));
+        if let Some(p) = SenderParams::uav(scenario, epoch, psid) {
+            signers.push((Role::Uav, 0));
+            nodes.push(sender(p, keys.uav()));
+        }
+        signers.push((Role::Vehicle, 0));
         nodes.push(AnyNode::Obu(ObuNode::new(ObuParams {
             security: keys.ego(),
             ..ObuParams::from_scenario(scenario, profile, EGO_ID, epoch)
@@ -153,9 +162,12 @@ impl World {
             .traffic
             .as_ref()
             .is_none_or(|t| t.receive == TrafficReceive::Decode);
-        for car in
-            obu_agent::background::BackgroundVehicle::platoon_with(scenario, epoch, |k| keys.car(k))
-        {
+        let platoon =
+            obu_agent::background::BackgroundVehicle::platoon_with(scenario, epoch, |k| {
+                signers.push((Role::Vehicle, k.saturating_add(1)));
+                keys.car(k)
+            });
+        for car in platoon {
             fleet.add(&mut medium, car, listens)?;
         }
         let mut index = std::collections::HashMap::new();
@@ -186,7 +198,7 @@ impl World {
             sumo,
             in_range,
             now: epoch,
-            keys: (keys.mode() == SecurityMode::Signed).then(|| keys.origin()),
+            keys: (keys.mode() == SecurityMode::Signed).then(|| (keys.clone(), signers)),
         })
     }
 
@@ -318,7 +330,12 @@ impl World {
             in_range: self.in_range,
             traffic: self.has_traffic.then(|| self.fleet.stats()),
             sumo: self.sumo.as_ref().map(SumoCars::report),
-            keys: self.keys,
+            keys: self.keys.map(|(keys, mut signers)| {
+                if let Some(sumo) = &self.sumo {
+                    signers.extend(sumo.signers());
+                }
+                keys.report(signers)
+            }),
         };
         Emulation::gather(self.nodes, self.taps, end)
     }

@@ -17,7 +17,7 @@ use super::error::WorldError;
 use super::node::AnyNode;
 use super::sumo::SumoSummary;
 use crate::attacker::AttackerReport;
-use crate::keys::KeyOrigin;
+use crate::keys::KeyReport;
 use crate::report::SenderReport;
 use crate::traffic::{TrafficEgo, TrafficReport};
 
@@ -61,7 +61,7 @@ pub struct Emulation {
     /// `metrics.json`'s `traffic` section, with `[traffic] engine = "sumo"`.
     pub traffic_report: Option<TrafficReport>,
     /// Where the signing keys came from (`None`: unsecured).
-    pub keys: Option<KeyOrigin>,
+    pub keys: Option<KeyReport>,
 }
 
 /// Per sender, the frames it transmitted while the ego stood within the
@@ -113,7 +113,7 @@ pub(super) struct Ending {
     /// The SUMO co-simulation's summary and traffic report (its `ego`
     /// filled in here, from the agent).
     pub(super) sumo: Option<(SumoSummary, TrafficReport)>,
-    pub(super) keys: Option<KeyOrigin>,
+    pub(super) keys: Option<KeyReport>,
 }
 
 impl Emulation {

@@ -199,6 +199,13 @@ impl SumoCars {
         &self.summary
     }
 
+    /// The connected cars so far as the nodes signing with the run's keys:
+    /// car k signs as `vehicle-<k+1>` ([`Keys::car`]).
+    pub(super) fn signers(&self) -> impl Iterator<Item = (crate::keys::Role, u32)> {
+        (0..self.summary.connected)
+            .map(|k| (crate::keys::Role::Vehicle, (k as u32).saturating_add(1)))
+    }
+
     /// The summary and `metrics.json`'s `traffic` section (without the
     /// ego's part), when the run ends.
     pub(super) fn report(&self) -> (SumoSummary, TrafficReport) {
