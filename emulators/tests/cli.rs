@@ -178,6 +178,26 @@ fn signing_on_seed_derived_keys_is_refused_without_the_flag() {
     };
     refuses(RSU, &with(&["--role", "rsu"]), "no rsu-0.oer");
     refuses(OBU, &with(&[]), "no vehicle-0.oer");
+    // The UAV's too: a folder with rsu-0 and vehicle-0 but no uav-0.
+    let dir = tempfile::tempdir().unwrap();
+    let others = vec![
+        ("rsu-0".to_owned(), pki.issue(v2x_security::Role::Rsu, 0)),
+        (
+            "vehicle-0".to_owned(),
+            pki.issue(v2x_security::Role::Vehicle, 0),
+        ),
+    ];
+    v2x_sim::pki_files::write_pki(dir.path(), &pki, &others).unwrap();
+    let args = [
+        "--role",
+        "uav",
+        "--scenario",
+        "scenarios/quick.toml",
+        "--pki",
+        dir.path().to_str().unwrap(),
+    ];
+    refuses(RSU, &args, "no uav-0.oer");
+    refuses(RSU, &args, "--insecure-seeded-keys");
     // Unsecured runs sign nothing: no refusal on keys (they fail later, on
     // a missing [[rsu]] 5, for this test to stay off the network).
     refuses(
