@@ -8,7 +8,7 @@ use p256::elliptic_curve::ops::Reduce;
 use p256::elliptic_curve::point::AffineCoordinates;
 use p256::elliptic_curve::sec1::ToEncodedPoint;
 use p256::elliptic_curve::{Field, PrimeField};
-use p256::{FieldBytes, ProjectivePoint, Scalar};
+use p256::{AffinePoint, FieldBytes, ProjectivePoint, Scalar};
 use rasn::types::{FixedOctetString, Integer};
 use rasn_its::ieee1609dot2::base_types::{
     CrlSeries, Duration, EccP256CurvePoint, EcdsaP256Signature, HashAlgorithm, HashedId3,
@@ -98,12 +98,67 @@ pub enum CertError {
     InvalidKey,
 }
 
+/// What a CA certificate's certIssuePermissions let it issue (PSIDs only:
+/// SSP ranges, chain lengths and eeType are not checked).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum IssuePermissions {
+    /// No certIssuePermissions: an end entity, issuing nothing.
+    None,
+    /// A group with subjectPermissions `all`.
+    All,
+    /// The PSIDs of its explicit subjectPermissions.
+    Psids(Vec<u64>),
+}
+
+impl IssuePermissions {
+    fn of(tbs: &ToBeSignedCertificate) -> Self {
+        let Some(groups) = &tbs.cert_issue_permissions else {
+            return IssuePermissions::None;
+        };
+        let mut psids = Vec::new();
+        for group in &groups.0 {
+            match &group.subject_permissions {
+                SubjectPermissions::Explicit(ranges) => psids.extend(
+                    ranges
+                        .0
+                        .iter()
+                        .filter_map(|range| u64::try_from(&range.psid.0).ok()),
+                ),
+                _ => return IssuePermissions::All,
+            }
+        }
+        IssuePermissions::Psids(psids)
+    }
+
+    /// Whether they cover `psid`.
+    pub fn covers(&self, psid: u64) -> bool {
+        match self {
+            IssuePermissions::None => false,
+            IssuePermissions::All => true,
+            IssuePermissions::Psids(psids) => psids.contains(&psid),
+        }
+    }
+
+    /// Whether they cover every permission of `subject`, a certificate
+    /// they would issue: its appPermissions and its own
+    /// certIssuePermissions (`all` only under `all`).
+    pub fn cover(&self, subject: &CertInfo) -> bool {
+        let issuing = match &subject.issue {
+            IssuePermissions::None => true,
+            IssuePermissions::All => *self == IssuePermissions::All,
+            IssuePermissions::Psids(psids) => psids.iter().all(|&p| self.covers(p)),
+        };
+        issuing && subject.app_psids.iter().all(|&p| self.covers(p))
+    }
+}
+
 /// What the verifier needs to know about an explicit P-256 certificate.
 #[derive(Debug, Clone)]
 pub struct CertInfo {
-    /// HashedId8 of its COER encoding.
+    /// HashedId8 of its canonical COER encoding ([`crate::canonical`]).
     pub id: Id8,
-    /// SHA-256 of its COER encoding (the signer input of 5.3.1.2.2).
+    /// SHA-256 of its canonical COER encoding (the signer input of
+    /// 5.3.1.2.2).
     pub hash: [u8; 32],
     /// Its issuer.
     pub issuer: Issuer,
@@ -115,6 +170,8 @@ pub struct CertInfo {
     pub app_psids: Vec<u64>,
     /// Whether it has certIssuePermissions (is a CA).
     pub is_ca: bool,
+    /// What its certIssuePermissions let it issue.
+    pub issue: IssuePermissions,
     /// Its `id` when that is a name.
     pub name: Option<String>,
     /// Its verification key.
@@ -122,7 +179,8 @@ pub struct CertInfo {
 }
 
 impl CertInfo {
-    /// Reads `certificate`, whose COER octets are `bytes`.
+    /// Reads `certificate`, whose COER octets are `bytes` (hashed as they
+    /// are when canonical, else in canonical form).
     pub fn new(certificate: &Certificate, bytes: &[u8]) -> Result<Self, CertError> {
         if certificate.is_implicit() {
             return Err(CertError::Implicit);
@@ -150,7 +208,7 @@ impl CertInfo {
             .flat_map(|seq| seq.0.iter())
             .filter_map(|p| u64::try_from(&p.psid.0).ok())
             .collect();
-        let hash = sha256(bytes);
+        let hash = crate::canonical::certificate_hash(certificate, bytes);
         Ok(CertInfo {
             id: id8_of_hash(&hash),
             hash,
@@ -159,6 +217,7 @@ impl CertInfo {
             valid_until_us: start_us.saturating_add(duration_us(&tbs.validity_period.duration)),
             app_psids,
             is_ca: tbs.cert_issue_permissions.is_some(),
+            issue: IssuePermissions::of(tbs),
             name: match &tbs.id {
                 CertificateId::Name(Hostname(name)) => Some(name.clone()),
                 _ => None,
@@ -236,6 +295,15 @@ pub fn verify_digest(
     digest: &[u8; 32],
     signature: &EcdsaP256Signature,
 ) -> bool {
+    signature_point(key, digest, signature).is_some()
+}
+
+/// [`verify_digest`], giving the point R of a signature that verifies.
+pub fn signature_point(
+    key: &VerifyingKey,
+    digest: &[u8; 32],
+    signature: &EcdsaP256Signature,
+) -> Option<AffinePoint> {
     let q = ProjectivePoint::from(*key.as_affine());
     verify_digest_with(|k| q * k, digest, signature)
 }
@@ -246,53 +314,69 @@ pub fn verify_digest_table(
     digest: &[u8; 32],
     signature: &EcdsaP256Signature,
 ) -> bool {
+    signature_point_table(table, digest, signature).is_some()
+}
+
+/// [`signature_point`] with the key's [`KeyTable`].
+pub fn signature_point_table(
+    table: &KeyTable,
+    digest: &[u8; 32],
+    signature: &EcdsaP256Signature,
+) -> Option<AffinePoint> {
     verify_digest_with(|k| table.mul(k), digest, signature)
 }
 
 /// ECDSA verification, `mul_key(k)` computing `k * Q`; `u1 * G` from the
-/// generator's table.
+/// generator's table. The point R when the signature verifies.
 fn verify_digest_with(
     mul_key: impl FnOnce(&Scalar) -> ProjectivePoint,
     digest: &[u8; 32],
     signature: &EcdsaP256Signature,
-) -> bool {
-    let (x, y_odd, y): (&[u8; 32], Option<bool>, Option<&[u8; 32]>) = match &signature.r_sig {
-        EccP256CurvePoint::XOnly(x) => (x, None, None),
-        EccP256CurvePoint::CompressedY0(x) => (x, Some(false), None),
-        EccP256CurvePoint::CompressedY1(x) => (x, Some(true), None),
-        EccP256CurvePoint::Uncompressed(p) => (&p.x, None, Some(&p.y)),
-        _ => return false,
+) -> Option<AffinePoint> {
+    let x: &[u8; 32] = match &signature.r_sig {
+        EccP256CurvePoint::XOnly(x)
+        | EccP256CurvePoint::CompressedY0(x)
+        | EccP256CurvePoint::CompressedY1(x) => x,
+        EccP256CurvePoint::Uncompressed(p) => &p.x,
+        _ => return None,
     };
     // x-only: r is the signature's r and must lie in [1, n-1] (SEC 1
     // 4.1.4), or r + n would verify as r. With R given, x is a coordinate
-    // and is compared whole below.
-    let r = if y_odd.is_none() && y.is_none() {
-        let Some(r) = canonical_scalar(x) else {
-            return false;
-        };
-        r
-    } else {
-        <Scalar as Reduce<U256>>::reduce_bytes(&FieldBytes::from(*x))
+    // and is compared whole by `r_names`.
+    let r = match &signature.r_sig {
+        EccP256CurvePoint::XOnly(_) => canonical_scalar(x)?,
+        _ => <Scalar as Reduce<U256>>::reduce_bytes(&FieldBytes::from(*x)),
     };
-    let s: Option<Scalar> = Scalar::from_repr(FieldBytes::from(*signature.s_sig)).into();
-    let Some(s) = s else { return false };
+    let s: Scalar = Option::from(Scalar::from_repr(FieldBytes::from(*signature.s_sig)))?;
     if bool::from(r.is_zero()) || bool::from(s.is_zero()) {
-        return false;
+        return None;
     }
     let s_inv: Scalar = Option::from(s.invert()).expect("s is not zero");
     let e = <Scalar as Reduce<U256>>::reduce_bytes(&FieldBytes::from(*digest));
     let point = (KeyTable::generator().mul(&(e * s_inv)) + mul_key(&(r * s_inv))).to_affine();
     if bool::from(point.is_identity()) {
-        return false;
+        return None;
     }
+    r_names(&signature.r_sig, &point).then_some(point)
+}
+
+/// Whether the rSig `r_sig` names the point `point` (not the identity): an
+/// x-only r is its x modulo n (and below n); a compressed or uncompressed
+/// R is the point itself, y included, so that flipping the compressed-y
+/// choice is refused.
+pub fn r_names(r_sig: &EccP256CurvePoint, point: &AffinePoint) -> bool {
     let rx = point.x();
-    match (y_odd, y) {
-        (None, None) => <Scalar as Reduce<U256>>::reduce_bytes(&rx) == r,
-        (Some(odd), _) => rx[..] == x[..] && bool::from(point.y_is_odd()) == odd,
-        (None, Some(y)) => {
-            let encoded = point.to_encoded_point(false);
-            rx[..] == x[..] && encoded.y().is_some_and(|ey| ey[..] == y[..])
+    match r_sig {
+        EccP256CurvePoint::XOnly(x) => {
+            canonical_scalar(x).is_some_and(|r| <Scalar as Reduce<U256>>::reduce_bytes(&rx) == r)
         }
+        EccP256CurvePoint::CompressedY0(x) => rx[..] == x[..] && !bool::from(point.y_is_odd()),
+        EccP256CurvePoint::CompressedY1(x) => rx[..] == x[..] && bool::from(point.y_is_odd()),
+        EccP256CurvePoint::Uncompressed(p) => {
+            let encoded = point.to_encoded_point(false);
+            rx[..] == p.x[..] && encoded.y().is_some_and(|ey| ey[..] == p.y[..])
+        }
+        _ => false,
     }
 }
 
@@ -308,8 +392,18 @@ pub fn verify_certificate_signature(
     issuer_key: &VerifyingKey,
     issuer_hash: Option<&[u8; 32]>,
 ) -> bool {
-    certificate_digest(certificate, issuer_hash)
-        .is_some_and(|(digest, signature)| verify_digest(issuer_key, &digest, signature))
+    certificate_signature_point(certificate, issuer_key, issuer_hash).is_some()
+}
+
+/// [`verify_certificate_signature`], giving the point R of the
+/// certificate's signature when it verifies.
+pub fn certificate_signature_point(
+    certificate: &Certificate,
+    issuer_key: &VerifyingKey,
+    issuer_hash: Option<&[u8; 32]>,
+) -> Option<AffinePoint> {
+    let (digest, signature) = certificate_digest(certificate, issuer_hash)?;
+    signature_point(issuer_key, &digest, signature)
 }
 
 /// [`verify_certificate_signature`] with the issuer key's [`KeyTable`] (a
@@ -319,11 +413,21 @@ pub fn verify_certificate_signature_table(
     issuer_table: &KeyTable,
     issuer_hash: &[u8; 32],
 ) -> bool {
-    certificate_digest(certificate, Some(issuer_hash))
-        .is_some_and(|(digest, signature)| verify_digest_table(issuer_table, &digest, signature))
+    certificate_signature_point_table(certificate, issuer_table, issuer_hash).is_some()
 }
 
-/// The 5.3.1.2.2 digest a certificate's issuer signed, and the signature.
+/// [`certificate_signature_point`] with the issuer key's [`KeyTable`].
+pub fn certificate_signature_point_table(
+    certificate: &Certificate,
+    issuer_table: &KeyTable,
+    issuer_hash: &[u8; 32],
+) -> Option<AffinePoint> {
+    let (digest, signature) = certificate_digest(certificate, Some(issuer_hash))?;
+    signature_point_table(issuer_table, &digest, signature)
+}
+
+/// The 5.3.1.2.2 digest a certificate's issuer signed (over its canonical
+/// ToBeSignedCertificate), and the signature.
 fn certificate_digest<'a>(
     certificate: &'a Certificate,
     issuer_hash: Option<&[u8; 32]>,
@@ -331,7 +435,7 @@ fn certificate_digest<'a>(
     let Some(Signature::EcdsaNistP256(signature)) = &certificate.signature else {
         return None;
     };
-    let tbs = rasn::coer::encode(&certificate.to_be_signed).ok()?;
+    let tbs = crate::canonical::canonical_tbs_coer(certificate)?;
     let signer_hash = issuer_hash.copied().unwrap_or_else(|| sha256(&[]));
     Some((signing_digest(&tbs, &signer_hash), signature))
 }
@@ -463,6 +567,31 @@ mod tests {
             assert_eq!(ours.s_sig[..], es[..]);
             assert!(verify_digest(key.verifying_key(), &digest, &ours));
         }
+    }
+
+    #[test]
+    fn issue_permissions_cover_app_and_issue_permissions() {
+        let key = SigningKey::from_bytes(&sha256(&[9]).into()).unwrap();
+        let cert = |psids: Vec<u64>, ca: bool| {
+            let spec = CertificateSpec {
+                name: "x".into(),
+                psids,
+                valid_from_s: 0,
+                validity_hours: 1,
+                ca,
+            };
+            let c = issue_certificate(&spec, key.verifying_key(), IssuerKey::SelfSigned(&key));
+            CertInfo::new(&c, &encode_certificate(&c)).unwrap()
+        };
+        let ee = cert(vec![0x20, 0x83], false);
+        let ca = cert(vec![], true);
+        assert_eq!(ca.issue, IssuePermissions::All);
+        assert!(ca.issue.cover(&ee) && ca.issue.cover(&ca));
+        assert!(!ee.issue.cover(&ee), "an end entity issues nothing");
+        let bsm_only = IssuePermissions::Psids(vec![0x20]);
+        assert!(!bsm_only.cover(&ee), "0x83 is not covered");
+        assert!(bsm_only.cover(&cert(vec![0x20], false)));
+        assert!(!bsm_only.cover(&ca), "all is not inside explicit PSIDs");
     }
 
     #[test]

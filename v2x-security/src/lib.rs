@@ -6,7 +6,9 @@
 //!   CA, explicit end-entity certificates per [`Role`] with appPermissions
 //!   and validity), PKCS#8 PEM keys on strings.
 //! - [`cert`]: COER encode/decode of certificates, HashedId8, issuing and
-//!   checking certificate signatures.
+//!   checking certificate signatures; [`canonical`]: the canonical form
+//!   1609.2 hashes a certificate in, and the identity no re-encoding of its
+//!   signature changes (one cache entry per certificate).
 //! - [`sign`]: [`Signer`] builds `signedData` SPDUs (hashId sha256, tbsData =
 //!   the unsecured MessageFrame + headerInfo { psid, generationTime }, ECDSA
 //!   P-256 with RFC 6979 nonces over SHA-256(tbsData) || SHA-256(signer
@@ -22,6 +24,7 @@
 //! CRLs and revocation, P2PCD, geographic validity, SSP checks, brainpool
 //! and P-384 curves.
 
+pub mod canonical;
 pub mod cert;
 pub mod guard;
 pub mod pki;

@@ -5,11 +5,18 @@
 //! 1. version and form (signedData, sha256, embedded data, the profile of
 //!    [`crate::spdu`]); generationTime present;
 //! 2. signer resolved: the certificate given, or its digest in the cache of
-//!    certificates learned from earlier SPDUs;
+//!    certificates learned from earlier SPDUs or known from a trust folder
+//!    ([`Verifier::learn_certificate`]);
 //! 3. a new certificate's chain to the trust anchor: its issuer is a known
 //!    CA (the anchor or an intermediate added with [`Verifier::add_ca`]),
-//!    its validity lies inside the issuer's, the issuer's signature holds;
+//!    its validity lies inside the issuer's, its permissions inside the
+//!    issuer's certIssuePermissions, the issuer's signature holds;
 //!    verified once, then cached (count-bounded, oldest evicted first);
+//!    one certificate is one entry whatever its encoding (its
+//!    [`identity`](crate::canonical::identity)): another encoding of a
+//!    certificate verified already (ECDSA s -> n - s, another rSig form)
+//!    needs no chain verification, its HashedId8 joins the entry as an
+//!    alias (at most [`MAX_ALIASES`]);
 //! 4. the certificate valid at generationTime;
 //! 5. the PSID in its appPermissions;
 //! 6. generationTime within the window around the receiver's `now`;
@@ -17,154 +24,35 @@
 //! 8. the ECDSA signature (IEEE 1609.2 5.3.1.2.2).
 //!
 //! An SPDU enters the replay memory only once its signature verified, so
-//! forged copies cannot make a genuine SPDU look replayed.
+//! forged copies cannot make a genuine SPDU look replayed. Its signature
+//! input is the 1609.2 hash of the certificate encoding it names (in
+//! canonical form, [`crate::canonical`]), as its signer computed it.
+//!
+//! Only the anchor and CAs added with [`Verifier::add_ca`] issue
+//! certificates; end entities (learned, known, pinned) never do.
+
+mod cache;
+mod error;
 
 use std::collections::{HashMap, HashSet, VecDeque};
 use std::sync::Arc;
 
+use rasn_its::ieee1609dot2::base_types::Signature;
 use rasn_its::ieee1609dot2::Certificate;
 
+use crate::canonical::{certificate_hash, identity};
 use crate::cert::{
-    decode_certificate, sha256, verify_certificate_signature, verify_certificate_signature_table,
-    verify_digest, verify_digest_table, CertError, CertInfo, Id8, Issuer,
+    certificate_signature_point, certificate_signature_point_table, decode_certificate, sha256,
+    verify_certificate_signature, verify_digest, verify_digest_table, CertInfo, Id8, Issuer,
 };
-use crate::guard::ParseError;
 use crate::sign::SignerForm;
-use crate::spdu::{parse_signed, FormError, SignerRef};
+use crate::spdu::{parse_signed, SignerRef};
 use crate::table::KeyTable;
 
-/// Why an SPDU or certificate was refused. [`VerifyError::name`] gives the
-/// stable snake_case name, after the IEEE 1609.2 SPDU result codes the ODE
-/// logs.
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[non_exhaustive]
-pub enum VerifyError {
-    /// Protocol version other than 3.
-    #[error("unsupported IEEE 1609.2 version {0}")]
-    UnsupportedVersion(u8),
-    /// Not signedData (unsecured, encrypted, ...).
-    #[error("not signed data (content {0:#04x})")]
-    NotSigned(u8),
-    /// Not valid COER for the structure.
-    #[error(transparent)]
-    InvalidInput(ParseError),
-    /// A critical field this implementation does not process (e.g. an
-    /// implicit certificate, sha384, headerInfo extensions).
-    #[error("unsupported critical information field: {0}")]
-    Unsupported(&'static str),
-    /// headerInfo without generationTime.
-    #[error("no generationTime")]
-    GenerationTimeNotAvailable,
-    /// A digest signer whose certificate is not in the cache.
-    #[error("signer certificate {} not known", hex::encode(.0))]
-    SignerCertificateNotFound(Id8),
-    /// The certificate does not chain to the trust anchor.
-    #[error("certificate {} does not chain to the trust anchor: {reason}", hex::encode(.id))]
-    CertificateChainInvalid {
-        /// The certificate.
-        id: Id8,
-        /// Which link failed.
-        reason: &'static str,
-    },
-    /// generationTime before the certificate's validity.
-    #[error("certificate not yet valid at generationTime")]
-    CertificateNotYetValid,
-    /// generationTime after the certificate's validity.
-    #[error("certificate expired at generationTime")]
-    CertificateExpired,
-    /// The PSID is not in the certificate's appPermissions.
-    #[error("PSID {0:#x} not permitted by the signer certificate")]
-    UnauthorizedPsid(u64),
-    /// generationTime further in the past than the window allows.
-    #[error("generationTime {age_us} µs old")]
-    GenerationTimeTooOld {
-        /// now - generationTime.
-        age_us: u64,
-    },
-    /// generationTime further in the future than the window allows.
-    #[error("generationTime {ahead_us} µs in the future")]
-    GenerationTimeInFuture {
-        /// generationTime - now.
-        ahead_us: u64,
-    },
-    /// The same SPDU was accepted before.
-    #[error("replayed SPDU")]
-    ReplayedSpdu,
-    /// The signature does not verify.
-    #[error("signature verification failed")]
-    CryptoVerificationFailure,
-}
-
-impl VerifyError {
-    /// Every name [`VerifyError::name`] can return, for counters.
-    pub const NAMES: [&'static str; 14] = [
-        "spdu_parsing_unsupported_version",
-        "spdu_parsing_not_signed",
-        "spdu_parsing_invalid_input",
-        "spdu_parsing_unsupported_critical_information_field",
-        "spdu_parsing_generation_time_not_available",
-        "signer_certificate_not_found",
-        "certificate_chain_invalid",
-        "spdu_certificate_not_yet_valid",
-        "spdu_certificate_expired",
-        "spdu_consistency_unauthorized_psid",
-        "spdu_relevance_generation_time_too_old",
-        "spdu_relevance_generation_time_in_future",
-        "spdu_relevance_replayed_spdu",
-        "spdu_crypto_verification_failure",
-    ];
-
-    /// The stable snake_case name of the refusal.
-    pub const fn name(&self) -> &'static str {
-        match self {
-            VerifyError::UnsupportedVersion(_) => "spdu_parsing_unsupported_version",
-            VerifyError::NotSigned(_) => "spdu_parsing_not_signed",
-            VerifyError::InvalidInput(_) => "spdu_parsing_invalid_input",
-            VerifyError::Unsupported(_) => "spdu_parsing_unsupported_critical_information_field",
-            VerifyError::GenerationTimeNotAvailable => "spdu_parsing_generation_time_not_available",
-            VerifyError::SignerCertificateNotFound(_) => "signer_certificate_not_found",
-            VerifyError::CertificateChainInvalid { .. } => "certificate_chain_invalid",
-            VerifyError::CertificateNotYetValid => "spdu_certificate_not_yet_valid",
-            VerifyError::CertificateExpired => "spdu_certificate_expired",
-            VerifyError::UnauthorizedPsid(_) => "spdu_consistency_unauthorized_psid",
-            VerifyError::GenerationTimeTooOld { .. } => "spdu_relevance_generation_time_too_old",
-            VerifyError::GenerationTimeInFuture { .. } => {
-                "spdu_relevance_generation_time_in_future"
-            }
-            VerifyError::ReplayedSpdu => "spdu_relevance_replayed_spdu",
-            VerifyError::CryptoVerificationFailure => "spdu_crypto_verification_failure",
-        }
-    }
-}
-
-impl From<ParseError> for VerifyError {
-    fn from(e: ParseError) -> Self {
-        match e {
-            ParseError::Unsupported(what) => VerifyError::Unsupported(what),
-            other => VerifyError::InvalidInput(other),
-        }
-    }
-}
-
-impl From<FormError> for VerifyError {
-    fn from(e: FormError) -> Self {
-        match e {
-            FormError::Version(v) => VerifyError::UnsupportedVersion(v),
-            FormError::NotSigned(tag) => VerifyError::NotSigned(tag),
-            FormError::Parse(p) => p.into(),
-        }
-    }
-}
-
-fn cert_error(e: CertError) -> VerifyError {
-    match e {
-        CertError::Implicit => VerifyError::Unsupported("implicit certificate"),
-        CertError::Unsupported(what) => VerifyError::Unsupported(what),
-        CertError::InvalidKey => {
-            VerifyError::InvalidInput(ParseError::malformed("verifyKeyIndicator", "not on P-256"))
-        }
-    }
-}
+pub use cache::MAX_ALIASES;
+use cache::{Cache, Checked, Entry, Identity};
+use error::cert_error;
+pub use error::VerifyError;
 
 /// The verifier's limits.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -216,6 +104,11 @@ pub struct VerifierStats {
     pub chains_verified: u64,
     /// Replay-memory entries evicted because it was full (not by age).
     pub replay_evictions: u64,
+    /// Certificates heard in another encoding of one verified already
+    /// (ECDSA s -> n - s, another rSig form): its HashedId8 added to the
+    /// entry, no chain verification, no new entry.
+    #[serde(default)]
+    pub certificate_variants: u64,
 }
 
 /// A verified SPDU.
@@ -236,27 +129,28 @@ pub struct Verified<'a> {
 /// Replay key: the signer and the first 16 octets of SHA-256(tbsData).
 type ReplayKey = [u8; 24];
 
-/// A cached certificate. Its key's [`KeyTable`] is built when it signs a
-/// second SPDU: a certificate seen once does not pay for it.
+/// Where a resolved signer's certificate is.
 #[derive(Debug, Clone)]
-struct Entry {
-    info: CertInfo,
-    uses: u32,
-    table: Option<Box<KeyTable>>,
+enum Source {
+    /// The anchor or a CA.
+    Trusted,
+    /// In the cache, under this identity.
+    Cached(Identity),
+    /// Verified for this SPDU, not kept (a cache of no certificates).
+    Transient(Box<CertInfo>),
 }
 
 /// The sans-IO verifier (module docs).
 #[derive(Debug, Clone)]
 pub struct Verifier {
     config: VerifierConfig,
-    /// The anchor, intermediates and pinned certificates: never evicted.
+    /// The anchor and intermediate CAs: the only issuers, never evicted.
     trusted: HashMap<Id8, CertInfo>,
     /// The trusted CAs' key tables (built once, shared by clones): every
     /// new certificate's issuer signature is checked with one.
     ca_tables: HashMap<Id8, Arc<KeyTable>>,
-    /// Learned end-entity certificates.
-    cache: HashMap<Id8, Entry>,
-    cache_order: VecDeque<Id8>,
+    /// End-entity certificates, learned, known or pinned.
+    cache: Cache,
     seen: HashSet<ReplayKey>,
     seen_order: VecDeque<(ReplayKey, u64)>,
     stats: VerifierStats,
@@ -287,8 +181,7 @@ impl Verifier {
             config,
             trusted,
             ca_tables,
-            cache: HashMap::new(),
-            cache_order: VecDeque::new(),
+            cache: Cache::default(),
             seen: HashSet::new(),
             seen_order: VecDeque::new(),
             stats: VerifierStats::default(),
@@ -304,10 +197,11 @@ impl Verifier {
     }
 
     /// Adds an intermediate CA certificate (COER) that chains to a CA
-    /// already trusted. Returns its HashedId8.
+    /// already trusted and whose permissions lie inside that CA's. Returns
+    /// its HashedId8.
     pub fn add_ca(&mut self, certificate_coer: &[u8]) -> Result<Id8, VerifyError> {
         let certificate = decode_certificate(certificate_coer)?;
-        let info = self.check_chain(&certificate, certificate_coer)?;
+        let (info, _) = self.check_chain(&certificate, certificate_coer)?;
         if !info.is_ca {
             return Err(VerifyError::CertificateChainInvalid {
                 id: info.id,
@@ -321,14 +215,41 @@ impl Verifier {
         Ok(id)
     }
 
-    /// Trusts a certificate as it is, without checking its chain (e.g. a
-    /// test vector whose CA is not available). Its validity and
+    /// Learns an end-entity certificate (COER) whose chain verifies to a
+    /// trusted CA (as an SPDU's signer certificate would), to keep it
+    /// (never evicted, not counted in the cache's limit) so that SPDUs
+    /// naming it by digest resolve: e.g. those of a trust folder. It
+    /// issues nothing; a certificate with certIssuePermissions is refused.
+    /// Returns its HashedId8.
+    pub fn learn_certificate(&mut self, certificate_coer: &[u8]) -> Result<Id8, VerifyError> {
+        let certificate = decode_certificate(certificate_coer)?;
+        let (info, checked) = self.check_chain(&certificate, certificate_coer)?;
+        if info.is_ca {
+            return Err(VerifyError::CertificateChainInvalid {
+                id: info.id,
+                reason: "a CA certificate where an end entity is expected",
+            });
+        }
+        let id = info.id;
+        let key = identity(&certificate, certificate_coer);
+        let max = self.config.max_certificates;
+        self.cache
+            .insert(key, Entry::new(info, Some(checked), true), max);
+        Ok(id)
+    }
+
+    /// Knows a certificate as it is, without checking its chain: for test
+    /// vectors whose CA is not available, never for a trust folder (use
+    /// [`Verifier::learn_certificate`]). It is kept as an end entity (it
+    /// issues nothing, whatever its permissions); its validity and
     /// permissions are still checked on every SPDU it signs.
     pub fn pin_certificate(&mut self, certificate_coer: &[u8]) -> Result<Id8, VerifyError> {
         let certificate = decode_certificate(certificate_coer)?;
         let info = CertInfo::new(&certificate, certificate_coer).map_err(cert_error)?;
         let id = info.id;
-        self.trusted.insert(id, info);
+        let key = identity(&certificate, certificate_coer);
+        let max = self.config.max_certificates;
+        self.cache.insert(key, Entry::new(info, None, true), max);
         Ok(id)
     }
 
@@ -350,9 +271,32 @@ impl Verifier {
         self.stats
     }
 
-    /// Certificates in the cache now (not counting trusted CAs).
+    /// Certificates learned from SPDUs in the cache now (not counting
+    /// trusted CAs, nor those learned with
+    /// [`Verifier::learn_certificate`] or pinned): one per certificate,
+    /// whatever encodings of it were heard.
     pub fn cached_certificates(&self) -> usize {
-        self.cache.len()
+        self.cache.learned()
+    }
+
+    /// End-entity certificates known for good (learned with
+    /// [`Verifier::learn_certificate`] or pinned).
+    pub fn known_certificates(&self) -> usize {
+        self.cache.pinned()
+    }
+
+    /// The HashedId8s that name the certificate `certificate_coer` in the
+    /// cache (its encodings heard), first heard first; empty when it is
+    /// not there.
+    pub fn aliases_of(&self, certificate_coer: &[u8]) -> Vec<Id8> {
+        let Ok(certificate) = decode_certificate(certificate_coer) else {
+            return Vec::new();
+        };
+        let key = identity(&certificate, certificate_coer);
+        self.cache
+            .get(&key)
+            .map(|e| e.aliases.iter().map(|(id, _)| *id).collect())
+            .unwrap_or_default()
     }
 
     /// Verifies `spdu` (a COER `Ieee1609Dot2Data`) at the receiver's time
@@ -382,23 +326,36 @@ impl Verifier {
         let psid = u64::try_from(&parsed.header.psid.0)
             .map_err(|_| VerifyError::UnauthorizedPsid(u64::MAX))?;
         // 2. + 3. signer resolved, chain checked once
-        let (signer, signer_form) = match &parsed.signer {
+        let (signer, signer_form, signer_hash, source) = match &parsed.signer {
             SignerRef::Digest(id) => match self.lookup(id) {
-                Some(info) => (info.id, SignerForm::Digest),
+                Some((source, hash)) => (*id, SignerForm::Digest, hash, source),
                 None => return Err(VerifyError::SignerCertificateNotFound(*id)),
             },
             SignerRef::Certificate { certificate, bytes } => {
-                let hash = sha256(bytes);
+                let hash = certificate_hash(certificate, bytes);
                 let id = crate::cert::id8_of_hash(&hash);
-                if self.lookup(&id).is_none_or(|info| info.hash != hash) {
-                    let info = self.check_chain(certificate, bytes)?;
-                    self.insert(info);
-                }
-                (id, SignerForm::Certificate)
+                let source = match self.lookup(&id) {
+                    // Known under this hash; rSig forms hash alike, so the
+                    // form sent must name the point that verified.
+                    Some((Source::Cached(key), known))
+                        if known == hash
+                            && self
+                                .cache
+                                .get(&key)
+                                .is_some_and(|entry| entry.accepts(certificate, true)) =>
+                    {
+                        Source::Cached(key)
+                    }
+                    Some((Source::Trusted, known)) if known == hash => Source::Trusted,
+                    _ => self.learn(certificate, bytes, id, hash)?,
+                };
+                (id, SignerForm::Certificate, hash, source)
             }
         };
-        let (info, table) = match self.cache.get_mut(&signer) {
-            Some(entry) => {
+        let transient;
+        let (info, table) = match source {
+            Source::Cached(key) => {
+                let entry = self.cache.get_mut(&key).expect("resolved above");
                 entry.uses = entry.uses.saturating_add(1);
                 if entry.uses >= 2 && entry.table.is_none() {
                     entry.table = Some(Box::new(KeyTable::new(
@@ -407,7 +364,11 @@ impl Verifier {
                 }
                 (&entry.info, entry.table.as_deref())
             }
-            None => (self.trusted.get(&signer).expect("resolved above"), None),
+            Source::Trusted => (self.trusted.get(&signer).expect("resolved above"), None),
+            Source::Transient(info) => {
+                transient = info;
+                (&*transient, None)
+            }
         };
         // 4. validity at generationTime
         if generation_time_us < info.valid_from_us {
@@ -439,10 +400,11 @@ impl Verifier {
         if self.seen.contains(&key) {
             return Err(VerifyError::ReplayedSpdu);
         }
-        // 8. signature: SHA-256(SHA-256(tbsData) || SHA-256(certificate))
+        // 8. signature: SHA-256(SHA-256(tbsData) || SHA-256(certificate)),
+        // the certificate as the SPDU names it.
         let mut input = [0u8; 64];
         input[..32].copy_from_slice(&tbs_hash);
-        input[32..].copy_from_slice(&info.hash);
+        input[32..].copy_from_slice(&signer_hash);
         let digest = sha256(&input);
         let valid = match table {
             Some(table) => verify_digest_table(table, &digest, &parsed.signature),
@@ -461,12 +423,16 @@ impl Verifier {
         })
     }
 
-    /// A trusted or cached certificate, counted as a cache hit or miss.
-    fn lookup(&mut self, id: &Id8) -> Option<&CertInfo> {
-        let found = self
-            .trusted
-            .get(id)
-            .or_else(|| self.cache.get(id).map(|entry| &entry.info));
+    /// A trusted or known certificate by HashedId8, with the 1609.2 hash of
+    /// the encoding it names, counted as a cache hit or miss.
+    fn lookup(&mut self, id: &Id8) -> Option<(Source, [u8; 32])> {
+        let found = match self.trusted.get(id) {
+            Some(info) => Some((Source::Trusted, info.hash)),
+            None => self
+                .cache
+                .resolve(id)
+                .map(|(key, _, hash)| (Source::Cached(key), hash)),
+        };
         if found.is_some() {
             self.stats.cache_hits += 1;
         } else {
@@ -475,12 +441,45 @@ impl Verifier {
         found
     }
 
-    /// Checks `certificate`'s link to a trusted CA.
+    /// A signer certificate whose encoding is not known: another encoding
+    /// of a certificate verified already becomes an alias of its entry,
+    /// anything else has its chain checked and is cached.
+    fn learn(
+        &mut self,
+        certificate: &Certificate,
+        bytes: &[u8],
+        id: Id8,
+        hash: [u8; 32],
+    ) -> Result<Source, VerifyError> {
+        let key = identity(certificate, bytes);
+        if self
+            .cache
+            .get(&key)
+            .is_some_and(|entry| entry.accepts(certificate, false))
+        {
+            self.cache.add_alias(&key, id, hash);
+            self.stats.certificate_variants += 1;
+            return Ok(Source::Cached(key));
+        }
+        let (info, checked) = self.check_chain(certificate, bytes)?;
+        let max = self.config.max_certificates;
+        if max == 0 && self.cache.get(&key).is_none() {
+            // A cache of none: this SPDU alone is checked with it.
+            return Ok(Source::Transient(Box::new(info)));
+        }
+        self.stats.cache_evictions +=
+            self.cache
+                .insert(key, Entry::new(info, Some(checked), false), max);
+        Ok(Source::Cached(key))
+    }
+
+    /// Checks `certificate`'s link to a trusted CA; its info and the point
+    /// of the issuer's signature.
     fn check_chain(
         &mut self,
         certificate: &Certificate,
         bytes: &[u8],
-    ) -> Result<CertInfo, VerifyError> {
+    ) -> Result<(CertInfo, Checked), VerifyError> {
         let info = CertInfo::new(certificate, bytes).map_err(cert_error)?;
         let invalid = |reason| VerifyError::CertificateChainInvalid {
             id: info.id,
@@ -501,38 +500,23 @@ impl Verifier {
         {
             return Err(invalid("validity outside the issuer's"));
         }
-        let signed = match self.ca_tables.get(&issuer_id) {
-            Some(table) => verify_certificate_signature_table(certificate, table, &issuer.hash),
-            None => verify_certificate_signature(certificate, &issuer.key, Some(&issuer.hash)),
+        if !issuer.issue.cover(&info) {
+            return Err(invalid(
+                "permissions outside the issuer's certIssuePermissions",
+            ));
+        }
+        let point = match self.ca_tables.get(&issuer_id) {
+            Some(table) => certificate_signature_point_table(certificate, table, &issuer.hash),
+            None => certificate_signature_point(certificate, &issuer.key, Some(&issuer.hash)),
         };
-        if !signed {
+        let (Some(point), Some(Signature::EcdsaNistP256(signature))) =
+            (point, &certificate.signature)
+        else {
             return Err(invalid("issuer signature does not verify"));
-        }
-        self.stats.chains_verified += 1;
-        Ok(info)
-    }
-
-    fn insert(&mut self, info: CertInfo) {
-        if self.config.max_certificates == 0 {
-            return;
-        }
-        while self.cache.len() >= self.config.max_certificates {
-            let Some(oldest) = self.cache_order.pop_front() else {
-                break;
-            };
-            if self.cache.remove(&oldest).is_some() {
-                self.stats.cache_evictions += 1;
-            }
-        }
-        let id = info.id;
-        let entry = Entry {
-            info,
-            uses: 0,
-            table: None,
         };
-        if self.cache.insert(id, entry).is_none() {
-            self.cache_order.push_back(id);
-        }
+        self.stats.chains_verified += 1;
+        let s = *signature.s_sig;
+        Ok((info, Checked { point, s }))
     }
 
     fn remember(&mut self, key: ReplayKey, generation_time_us: u64, now_us: u64) {
