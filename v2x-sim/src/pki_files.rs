@@ -11,21 +11,31 @@
 //! Every file is written by an atomic rename from a temporary file created
 //! new (`O_EXCL`, `O_NOFOLLOW`: never through a symlink planted at its
 //! name), keys with mode 0600 on unix from their creation on.
-//! Reading checks what a mistake on disk would break later: each file is a
-//! COER certificate (or PKCS#8 PEM key), each key belongs to its
-//! certificate, the authorization CA chains to the root and every end
-//! entity to the authorization CA. Each refusal is a [`PkiFileError`]
-//! naming the file.
+//! Reading checks what a mistake on disk would break later, and what a
+//! file planted in the folder could abuse: each file is a COER certificate
+//! (or PKCS#8 PEM key), each key belongs to its certificate; the root is a
+//! self-signed CA, trusted as it is; the authorization CA chains to the
+//! root, has certIssuePermissions and permissions inside the root's; every
+//! end entity chains to the authorization CA (its permissions inside the
+//! CA's) and has no certIssuePermissions (an end entity never issues); no
+//! two files hold the same certificate (in two encodings: its signature's
+//! s -> n - s, another rSig form). Each refusal is a [`PkiFileError`]
+//! naming the file; nothing refused is trusted. [`check_certificates`] does
+//! the same on octets in memory (what the `trust_folder` fuzz target
+//! drives).
 
 use std::collections::BTreeMap;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use v2x_security::cert::{verify_certificate_signature, Issuer};
 use v2x_security::{
     decode_certificate, signing_key_from_pem, CertInfo, Certificate, Credential, Pki, PkiParams,
-    Role, SigningKey, Verifier, VerifierConfig,
+    Role, SigningKey,
 };
+
+mod trust;
+
+pub use trust::check_certificates;
 
 /// The root CA's certificate file.
 pub const ROOT_CERT: &str = "root.oer";
@@ -89,6 +99,27 @@ pub enum PkiFileError {
         issuer: PathBuf,
         /// Which check failed.
         reason: String,
+    },
+    /// A root or authorization CA certificate without certIssuePermissions.
+    #[error("{}: not a CA certificate (no certIssuePermissions)", .path.display())]
+    NotCa {
+        /// The certificate file.
+        path: PathBuf,
+    },
+    /// An end-entity file holding a CA certificate: trusted, it would issue.
+    #[error("{}: a CA certificate (certIssuePermissions) where an end entity is expected", .path.display())]
+    CaAsEndEntity {
+        /// The certificate file.
+        path: PathBuf,
+    },
+    /// Two files hold the same certificate (two encodings of it, or the
+    /// same octets).
+    #[error("{}: the same certificate as {} (another encoding of it)", .path.display(), .other.display())]
+    SameCertificate {
+        /// The later file.
+        path: PathBuf,
+        /// The file read first.
+        other: PathBuf,
     },
     /// An end-entity name that is not a plain file stem.
     #[error("{}: end-entity name {name:?} is not of letters, digits, '-' and '_'", .dir.display())]
@@ -323,7 +354,11 @@ fn read(path: &Path) -> Result<Vec<u8>, PkiFileError> {
 
 /// Reads one COER certificate file.
 pub fn read_certificate(path: &Path) -> Result<CertFile, PkiFileError> {
-    let coer = read(path)?;
+    parse_certificate(path, read(path)?)
+}
+
+/// The certificate `coer`, read from `path` (named in errors).
+pub(crate) fn parse_certificate(path: &Path, coer: Vec<u8>) -> Result<CertFile, PkiFileError> {
     let not_cert = |reason: String| PkiFileError::NotCertificate {
         path: path.to_owned(),
         reason,
@@ -356,22 +391,6 @@ fn read_key(path: &Path, cert: &CertFile) -> Result<SigningKey, PkiFileError> {
     Ok(key)
 }
 
-/// Checks that `cert` is issued by `issuer` (digest and signature).
-fn check_issued_by(cert: &CertFile, issuer: &CertFile) -> Result<(), PkiFileError> {
-    let not_chained = |reason: &str| PkiFileError::NotChained {
-        path: cert.path.clone(),
-        issuer: issuer.path.clone(),
-        reason: reason.to_owned(),
-    };
-    if cert.info.issuer != Issuer::Digest(issuer.info.id) {
-        return Err(not_chained("issuer digest is not the CA's HashedId8"));
-    }
-    if !verify_certificate_signature(&cert.certificate, &issuer.info.key, Some(&issuer.info.hash)) {
-        return Err(not_chained("issuer signature does not verify"));
-    }
-    Ok(())
-}
-
 /// The end-entity names of the `<name>.oer` files in `dir`, sorted.
 fn end_entity_names(dir: &Path) -> Result<Vec<String>, PkiFileError> {
     let io = |source| PkiFileError::Io {
@@ -392,60 +411,17 @@ fn end_entity_names(dir: &Path) -> Result<Vec<String>, PkiFileError> {
     Ok(names)
 }
 
-/// Reads the certificates of the PKI folder `dir` (keys are not needed):
-/// the root, the authorization CA (checked to chain to the root, as a
-/// [`Verifier`] trusting the root accepts it) and every other `<name>.oer`
-/// (checked to chain to the authorization CA).
+/// Reads the certificates of the PKI folder `dir` (keys are not needed) and
+/// checks them ([`check_certificates`]).
 pub fn load_certificates(dir: &Path) -> Result<PkiCertificates, PkiFileError> {
-    let root = read_certificate(&dir.join(ROOT_CERT))?;
-    let authority = read_certificate(&dir.join(AA_CERT))?;
-    let chain_error = |path: &Path, reason: String| PkiFileError::NotChained {
-        path: path.to_owned(),
-        issuer: root.path.clone(),
-        reason,
-    };
-    let mut verifier = Verifier::new(&root.certificate, VerifierConfig::default())
-        .map_err(|e| chain_error(&root.path, e.to_string()))?;
-    verifier
-        .add_ca(&authority.coer)
-        .map_err(|e| chain_error(&authority.path, e.to_string()))?;
-    let mut end_entities = BTreeMap::new();
+    let root = read(&dir.join(ROOT_CERT))?;
+    let authority = read(&dir.join(AA_CERT))?;
+    let mut end_entities = Vec::new();
     for name in end_entity_names(dir)? {
-        let cert = read_certificate(&dir.join(format!("{name}.oer")))?;
-        check_issued_by(&cert, &authority)?;
-        end_entities.insert(name, cert);
+        let coer = read(&dir.join(format!("{name}.oer")))?;
+        end_entities.push((name, coer));
     }
-    Ok(PkiCertificates {
-        root,
-        authority,
-        end_entities,
-    })
-}
-
-impl PkiCertificates {
-    /// A verifier trusting the root, with the authorization CA added and
-    /// every end-entity certificate known, so that SPDUs naming them by
-    /// digest resolve.
-    pub fn verifier(&self, config: VerifierConfig) -> Result<Verifier, PkiFileError> {
-        let chain_error = |cert: &CertFile, reason: String| PkiFileError::NotChained {
-            path: cert.path.clone(),
-            issuer: self.root.path.clone(),
-            reason,
-        };
-        let mut verifier = Verifier::new(&self.root.certificate, config)
-            .map_err(|e| chain_error(&self.root, e.to_string()))?;
-        verifier
-            .add_ca(&self.authority.coer)
-            .map_err(|e| chain_error(&self.authority, e.to_string()))?;
-        for cert in self.end_entities.values() {
-            // Chained to the AA when loaded; pinned, its validity and
-            // permissions are still checked on every SPDU.
-            verifier
-                .pin_certificate(&cert.coer)
-                .map_err(|e| chain_error(cert, e.to_string()))?;
-        }
-        Ok(verifier)
-    }
+    check_certificates(dir, root, authority, end_entities)
 }
 
 /// The issuing parameters of a loaded authorization CA: its start and

@@ -300,3 +300,149 @@ fn seeded_credentials_are_told_apart_from_the_folders() {
     let random = v2x_sim::pki_files::LoadedPki::issuing(Pki::random().unwrap());
     assert!(!random.is_seeded(Role::Rsu, 0));
 }
+
+/// A certificate the authorization CA issued with `ca` permissions, named
+/// `name`, with a key derived from the name.
+fn issued_by_authority(pki: &Pki, name: &str, ca: bool) -> Credential {
+    use v2x_security::cert::{issue_certificate, CertificateSpec, IssuerKey};
+    let key = v2x_security::pki::derive_key(SEED, name);
+    let spec = CertificateSpec {
+        name: format!("{name}.v2x.emulated"),
+        psids: vec![PSID_BSM],
+        valid_from_s: pki.params().valid_from_s,
+        validity_hours: pki.params().end_entity_validity_hours,
+        ca,
+    };
+    let issuer = IssuerKey::Ca {
+        certificate: &pki.authority.certificate_coer,
+        key: &pki.authority.key,
+    };
+    Credential::new(issue_certificate(&spec, key.verifying_key(), issuer), key)
+}
+
+#[test]
+fn two_encodings_of_one_certificate_in_a_folder_are_refused_naming_both() {
+    let pki = Pki::from_seed(SEED);
+    let genuine = pki.issue(Role::Vehicle, 0);
+    // Re-encodings of its signature (s -> n - s, rSig forms), and the same
+    // octets, under another name.
+    let encodings = v2x_security::canonical::signature_encodings(&genuine.certificate);
+    assert_eq!(encodings.len(), 10);
+    let mut copies: Vec<Vec<u8>> = encodings
+        .iter()
+        .map(v2x_security::encode_certificate)
+        .collect();
+    copies.push(genuine.certificate_coer.clone());
+    for copy in copies {
+        let dir = tempfile::tempdir().unwrap();
+        write_certificates(dir.path(), &pki, &end_entities(&pki)).unwrap();
+        std::fs::write(dir.path().join("zz-copy.oer"), &copy).unwrap();
+        let error = load_certificates(dir.path()).unwrap_err();
+        assert!(
+            matches!(error, PkiFileError::SameCertificate { .. }),
+            "{error}"
+        );
+        assert_names(&error, "zz-copy.oer");
+        assert_names(&error, "vehicle-0.oer");
+    }
+    // A copy of the authorization CA in an end-entity slot, too.
+    let (dir, _) = written(SEED);
+    std::fs::copy(dir.path().join("aa.oer"), dir.path().join("aa-2.oer")).unwrap();
+    let error = load_certificates(dir.path()).unwrap_err();
+    assert_names(&error, "aa-2.oer");
+    assert_names(&error, "aa.oer");
+}
+
+#[test]
+fn a_ca_certificate_in_an_end_entity_slot_is_refused_and_never_issues() {
+    let (dir, pki) = written(SEED);
+    let rogue = issued_by_authority(&pki, "rogue", true);
+    std::fs::write(dir.path().join("rogue.oer"), &rogue.certificate_coer).unwrap();
+    let error = load_certificates(dir.path()).unwrap_err();
+    assert!(
+        matches!(error, PkiFileError::CaAsEndEntity { .. }),
+        "{error}"
+    );
+    assert_names(&error, "rogue.oer");
+    // Without it, a certificate it issued does not verify with the folder's
+    // trust (the rogue is no issuer there either).
+    std::fs::remove_file(dir.path().join("rogue.oer")).unwrap();
+    let mut verifier = load_certificates(dir.path())
+        .unwrap()
+        .verifier(VerifierConfig::default())
+        .unwrap();
+    let victim_key = v2x_security::pki::derive_key(SEED, "victim");
+    let victim = Credential::new(
+        v2x_security::cert::issue_certificate(
+            &v2x_security::cert::CertificateSpec {
+                name: "victim".into(),
+                psids: vec![PSID_BSM],
+                valid_from_s: pki.params().valid_from_s,
+                validity_hours: 1,
+                ca: false,
+            },
+            victim_key.verifying_key(),
+            v2x_security::cert::IssuerKey::Ca {
+                certificate: &rogue.certificate_coer,
+                key: &rogue.key,
+            },
+        ),
+        victim_key,
+    );
+    let spdu = Signer::new(victim).sign_with(&[0, 0x14, 1], PSID_BSM, NOW, SignerForm::Certificate);
+    let error = verifier.verify(&spdu, NOW).unwrap_err();
+    assert_eq!(error.name(), "certificate_chain_invalid");
+}
+
+#[test]
+fn a_ca_without_a_chain_or_without_issuing_permissions_is_refused() {
+    // aa.oer an end entity (of the authorization CA): no certIssuePermissions.
+    let (dir, pki) = written(SEED);
+    let not_ca = issued_by_authority(&pki, "plain", false);
+    std::fs::write(dir.path().join("aa.oer"), &not_ca.certificate_coer).unwrap();
+    let error = load_certificates(dir.path()).unwrap_err();
+    assert!(matches!(error, PkiFileError::NotCa { .. }), "{error}");
+    assert_names(&error, "aa.oer");
+    // aa.oer a CA issued by the authorization CA, not by the root.
+    let (dir, pki) = written(SEED);
+    let sub = issued_by_authority(&pki, "sub-ca", true);
+    std::fs::write(dir.path().join("aa.oer"), &sub.certificate_coer).unwrap();
+    let error = load_certificates(dir.path()).unwrap_err();
+    assert!(matches!(error, PkiFileError::NotChained { .. }), "{error}");
+    assert_names(&error, "aa.oer");
+    // root.oer not self-signed (the authorization CA in its place).
+    let (dir, _) = written(SEED);
+    std::fs::copy(dir.path().join("aa.oer"), dir.path().join("root.oer")).unwrap();
+    let error = load_certificates(dir.path()).unwrap_err();
+    assert_names(&error, "root.oer");
+}
+
+#[test]
+fn checking_octets_in_memory_is_what_loading_the_folder_checks() {
+    let pki = Pki::from_seed(SEED);
+    let dir = Path::new("trust");
+    let ees: Vec<(String, Vec<u8>)> = end_entities(&pki)
+        .into_iter()
+        .map(|(n, c)| (n, c.certificate_coer))
+        .collect();
+    let trust = v2x_sim::pki_files::check_certificates(
+        dir,
+        pki.root.certificate_coer.clone(),
+        pki.authority.certificate_coer.clone(),
+        ees.clone(),
+    )
+    .unwrap();
+    let verifier = trust.verifier(VerifierConfig::default()).unwrap();
+    assert_eq!(verifier.known_certificates(), 4);
+    assert_eq!(verifier.cached_certificates(), 0);
+    let mut bad = ees;
+    bad.push(("../x".into(), vec![0]));
+    let error = v2x_sim::pki_files::check_certificates(
+        dir,
+        pki.root.certificate_coer.clone(),
+        pki.authority.certificate_coer.clone(),
+        bad,
+    )
+    .unwrap_err();
+    assert!(matches!(error, PkiFileError::BadName { .. }), "{error}");
+}
