@@ -6,7 +6,9 @@ never copied into the project) and from the frames the emulators produced in
 pcaps/*.pcap (radiotap + 802.11 + LLC/SNAP + WSMP + 1609.2 + MessageFrame):
 UPER MessageFrames (BSMs, the TIMs of tim_hex.txt, the emulators'
 QueueWarnings) and their inner values for the codec targets, WSMs for the framing target, link
-frames for the link and agent targets. Run from anywhere; idempotent.
+frames for the link and agent targets; for spdu_verify and trust_folder, the
+targets write their own genuine seeds (signed SPDUs, PKI folders). Run from
+anywhere; idempotent.
 """
 import hashlib
 import os
@@ -121,6 +123,27 @@ def genuine_spdus(out):
     return len(list(out.glob("genuine-*")))
 
 
+def trust_folders(out):
+    """Has the trust_folder target write its seed folders into `out`
+    (TRUST_FOLDER_SEEDS): genuine certificates of its own PKI, and the
+    planted files the checks refuse (another encoding of a certificate, a CA
+    in an end-entity slot, another PKI's authority); like genuine_spdus."""
+    env = dict(os.environ, RUSTC_BOOTSTRAP="1", TRUST_FOLDER_SEEDS=str(out))
+    try:
+        subprocess.run(
+            ["cargo", "fuzz", "run", "trust_folder", str(out), "--", "-runs=0"],
+            cwd=FUZZ, env=env, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+        )
+    except (OSError, subprocess.CalledProcessError) as e:
+        print(f"make_corpus.py: no seed folders for trust_folder ({e})")
+    return len(list(out.glob("genuine-*")))
+
+
+def length_prefixed(*files):
+    """One trust_folder input: each file a 2-octet length and its octets."""
+    return b"".join(struct.pack(">H", len(f)) + f for f in files)
+
+
 def write(target, seeds):
     out = FUZZ / "corpus" / target
     out.mkdir(parents=True, exist_ok=True)
@@ -158,6 +181,10 @@ def main():
         "spdu_verify": write("spdu_verify", dot2_vectors()),
     }
     counts["spdu_verify"] += genuine_spdus(FUZZ / "corpus" / "spdu_verify")
+    # The real certificate in every slot (it chains to no root here).
+    certs = [v for v in dot2_vectors() if len(v) == 148]
+    counts["trust_folder"] = write("trust_folder", [length_prefixed(*([c] * k)) for c in certs for k in (1, 2, 3)])
+    counts["trust_folder"] += trust_folders(FUZZ / "corpus" / "trust_folder")
     print(" ".join(f"{k}={v}" for k, v in counts.items()))
 
 

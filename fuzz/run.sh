@@ -20,19 +20,19 @@
 #
 # FUZZ_SECONDS: time cap per target (default 60; the run counts below
 # normally end a target first). FUZZ_BUDGET: seconds for
-# the whole phase, builds included (default 780: eight targets after a build
+# the whole phase, builds included (default 780: nine targets after a build
 # of four to six minutes on a fresh 2-core machine); targets get less time
 # when the build ate into it.
 set -uo pipefail
 cd "$(dirname "$0")"
 
-TARGETS=(uper_decode uper_roundtrip wsmp_dot2 link_frame obu_datagram receive_path spdu_verify ifm_datagram)
+TARGETS=(uper_decode uper_roundtrip wsmp_dot2 link_frame obu_datagram receive_path spdu_verify ifm_datagram trust_folder)
 # Executions per target, about 50 s each on the 2-core development machine.
 # With a fixed -seed and a fixed number of runs, libFuzzer explores the same
 # inputs on every machine, so what was run here is what CI runs: a CI
 # result never depends on luck. FUZZ_RUNS_SCALE multiplies them (e.g. 10 for
 # a longer hunt by hand, with FUZZ_SEED set to explore elsewhere).
-declare -A RUNS=([uper_decode]=350000 [uper_roundtrip]=300000 [wsmp_dot2]=2400000 [link_frame]=1500000 [obu_datagram]=150000 [receive_path]=15000 [spdu_verify]=40000 [ifm_datagram]=600000)
+declare -A RUNS=([uper_decode]=350000 [uper_roundtrip]=300000 [wsmp_dot2]=2400000 [link_frame]=1500000 [obu_datagram]=150000 [receive_path]=15000 [spdu_verify]=40000 [ifm_datagram]=600000 [trust_folder]=30000)
 SEED=${FUZZ_SEED:-1}
 SCALE=${FUZZ_RUNS_SCALE:-1}
 SECONDS_PER_TARGET=${FUZZ_SECONDS:-60}
