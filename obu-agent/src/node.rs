@@ -8,6 +8,7 @@ use bytes::Bytes;
 use dsh::{EgoLoop, Profile, QueueTruth, Sample, SimConfig};
 use v2x_codec::Message;
 use v2x_node::receive::{Offered, SecureReceive};
+use v2x_node::security::queue::QueueDrop;
 use v2x_node::security::{NodeSecurity, Outbound};
 use v2x_node::wsm::{self, DropReason, Implausible, Received};
 use v2x_node::{GeoPos, Instant, Node, NodeId, RxInfo, Transmit, TxMeta};
@@ -494,7 +495,12 @@ impl Node for ObuNode {
         let result = if rx.sender == self.p.id {
             Err(DropReason::Implausible(Implausible::OwnId))
         } else {
-            match self.receive.offer(now, rx, wsm) {
+            let offered = self.receive.offer(now, rx, wsm);
+            while let Some(pushed_out) = self.receive.poll_evicted() {
+                let full = Err(DropReason::Queue(QueueDrop::Full));
+                self.received(now, &pushed_out, &[], full);
+            }
+            match offered {
                 Offered::Queued => return,
                 Offered::Done(result) => result,
             }

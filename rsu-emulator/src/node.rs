@@ -12,6 +12,7 @@ use rand_distr::{Distribution, Normal};
 use v2x_codec::domain::Position;
 use v2x_codec::Message;
 use v2x_node::receive::{Offered, SecureReceive};
+use v2x_node::security::queue::QueueDrop;
 use v2x_node::security::Outbound;
 use v2x_node::wsm::{DropReason, Implausible, Received};
 use v2x_node::{GeoPos, Instant, NodeId, RxInfo, Transmit, TxMeta};
@@ -284,7 +285,12 @@ impl SenderNode {
         let parsed = if rx.sender == self.id {
             Err(DropReason::Implausible(Implausible::OwnId))
         } else {
-            match self.receive.offer(now, rx, wsm) {
+            let offered = self.receive.offer(now, rx, wsm);
+            while let Some(pushed_out) = self.receive.poll_evicted() {
+                let full = Err(DropReason::Queue(QueueDrop::Full));
+                self.received(now, &pushed_out, full);
+            }
+            match offered {
                 Offered::Queued => {
                     self.accepted_last = false;
                     return;

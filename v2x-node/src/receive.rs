@@ -90,6 +90,13 @@ impl SecureReceive {
         }
     }
 
+    /// A frame the queue pushed out since the last call, unverified: call
+    /// until `None` after every [`Self::offer`] and count it
+    /// ([`crate::security::queue::QueueDrop::Full`]).
+    pub fn poll_evicted(&mut self) -> Option<RxInfo> {
+        self.queue.as_mut().and_then(ReceiveQueue::poll_evicted)
+    }
+
     /// When the node should call [`Self::poll_verified`] next.
     pub fn next_work(&self) -> Option<Instant> {
         self.queue.as_ref().and_then(ReceiveQueue::next_work)

@@ -55,7 +55,13 @@ fn signed_refuses_every_attack_for_its_reason() {
         (
             "forge",
             &[],
-            &["certificate_chain_invalid", "signer_certificate_not_found"],
+            // The forger's certificate fails its chain once, then is
+            // remembered: its later frames are refused unverified.
+            &[
+                "spdu_failed_before",
+                "certificate_chain_invalid",
+                "signer_certificate_not_found",
+            ],
         ),
         (
             "wrong_psid",
@@ -68,9 +74,12 @@ fn signed_refuses_every_attack_for_its_reason() {
         (
             "alter",
             &[],
+            // An altered copy met again (the same bit flipped) is
+            // remembered.
             &[
                 "spdu_crypto_verification_failure",
                 "signer_certificate_not_found",
+                "spdu_failed_before",
             ],
         ),
         // 3 s later: older than the 2 s window.

@@ -42,6 +42,9 @@ use v2x_security::{Id8, SignerRef};
 use crate::node::RxInfo;
 use crate::types::{Instant, NodeId};
 
+/// Evicted frames held for [`ReceiveQueue::poll_evicted`] at most.
+const EVICTED_HELD: usize = 64;
+
 /// Of this many turns when both classes wait, one goes to the other class.
 pub const OTHER_EVERY: u32 = 8;
 
@@ -313,6 +316,8 @@ pub struct ReceiveQueue {
     /// New certificates carried by frames waiting, with how many carry
     /// each: a digest naming one waits behind them.
     pending_certificates: HashMap<Id8, u32>,
+    /// Frames pushed out, not yet taken by [`Self::poll_evicted`].
+    evicted: VecDeque<RxInfo>,
     /// When the verifier may start its next verification.
     free_at: Option<Instant>,
     /// The `now` of the current slice, and the CPU spent in it (µs).
@@ -348,6 +353,7 @@ impl ReceiveQueue {
             failed_spdus: Memory::new(config.failed_capacity),
             failed_certificates: Memory::new(config.failed_capacity),
             pending_certificates: HashMap::new(),
+            evicted: VecDeque::new(),
             free_at: None,
             slice: (Instant::from_micros(0), 0),
             batch_left: 0,
@@ -432,6 +438,21 @@ impl ReceiveQueue {
         admitted
     }
 
+    /// `old` was pushed out: held for [`Self::poll_evicted`].
+    fn evict(&mut self, old: Queued) {
+        if self.evicted.len() >= EVICTED_HELD {
+            self.evicted.pop_front();
+        }
+        self.evicted.push_back(old.frame.rx);
+    }
+
+    /// A frame pushed out of the queue since the last call (what the link
+    /// said of it), for the node's counters: call until `None` after
+    /// every [`Self::admit`].
+    pub fn poll_evicted(&mut self) -> Option<RxInfo> {
+        self.evicted.pop_front()
+    }
+
     /// A frame carrying a new certificate left the queue.
     fn certificate_left(&mut self, queued: &Queued) {
         let Some(id) = queued.signer.filter(|_| queued.carries) else {
@@ -452,6 +473,7 @@ impl ReceiveQueue {
             // The flow's own oldest goes.
             if let Some(old) = self.pop_from(flow) {
                 self.certificate_left(&old);
+                self.evict(old);
             }
             self.stats.dropped_full += 1;
         } else if self.depth >= self.config.max_queued.max(1) {
@@ -461,6 +483,7 @@ impl ReceiveQueue {
                 Some(victim) if victim != flow => {
                     if let Some(old) = self.pop_from(victim) {
                         self.certificate_left(&old);
+                        self.evict(old);
                     }
                     self.stats.dropped_full += 1;
                 }
