@@ -141,7 +141,7 @@ fn a_signing_rsu_signs_what_it_is_asked_to_within_its_permissions() {
     let params = rsu_emulator::SenderParams {
         security: v2x_node::security::NodeSecurity {
             credential: Some(credential),
-            trust: None,
+            ..Default::default()
         },
         ..rsu_emulator::SenderParams::rsu(&scenario, 0, epoch, scenario.run.psid).unwrap()
     };
@@ -193,7 +193,7 @@ fn signing_rsu(epoch: Instant) -> SenderNode {
     SenderNode::new(rsu_emulator::SenderParams {
         security: v2x_node::security::NodeSecurity {
             credential: Some(credential),
-            trust: None,
+            ..Default::default()
         },
         ..rsu_emulator::SenderParams::rsu(&scenario, 0, epoch, scenario.run.psid).unwrap()
     })

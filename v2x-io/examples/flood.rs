@@ -21,6 +21,12 @@
 //! | `empty`         | a datagram of 0 octets                                        |
 //! | `max_size`      | a datagram of 65,507 octets (a link header and garbage)       |
 //! | `distinct_ids`  | a bare 40-octet link header under a new sender id each time   |
+//! | `made_up_cert`  | a learnt SPDU carrying a certificate, that certificate's and  |
+//! |                 | the SPDU's signature `s` random, generationTime now: a chain  |
+//! |                 | verification each before refusal (not in the default mix)     |
+//! | `bad_signature` | a learnt digest-signed SPDU, its signature `s` random,        |
+//! |                 | generationTime now: a signature verification each (not in the |
+//! |                 | default mix)                                                  |
 //!
 //! `--kinds a,b,...` sends only those kinds; `--rate N` at most N datagrams a
 //! second (default: as fast as the socket takes them).
@@ -78,7 +84,7 @@ fn parse_args() -> Result<Args, String> {
         clock: Clock::new(v2x_io::transport::unix_now(), 1.0),
         seed: 1,
         rsu_target: false,
-        kinds: KINDS.to_vec(),
+        kinds: KINDS[..DEFAULT_KINDS].to_vec(),
         rate: None,
     };
     let mut it = std::env::args().skip(1);
@@ -135,6 +141,10 @@ struct Learnt {
     queue_warnings: VecDeque<(TxMeta, Message)>,
     bsms: VecDeque<(TxMeta, Message)>,
     old: VecDeque<Vec<u8>>,
+    /// The latest signed WSM heard carrying its signer's certificate, and
+    /// the latest naming it by digest, each with its generationTime.
+    with_certificate: Option<(Vec<u8>, u64)>,
+    with_digest: Option<(Vec<u8>, u64)>,
 }
 
 impl Learnt {
@@ -153,6 +163,18 @@ impl Learnt {
         if self.old.len() < POOL {
             // The first frames heard are replayed for the whole run.
             self.old.push_back(datagram.to_vec());
+        }
+        if let Ok(unwrapped) = ieee1609dot2::unwrap_wsm(link.payload()) {
+            if let Ok(spdu) = v2x_security::parse_signed(unwrapped.dot2) {
+                let time = spdu.header.generation_time.as_ref().map_or(0, |t| t.0);
+                let held = (link.payload().to_vec(), time);
+                match spdu.signer {
+                    v2x_security::SignerRef::Certificate { .. } => {
+                        self.with_certificate = Some(held)
+                    }
+                    v2x_security::SignerRef::Digest(_) => self.with_digest = Some(held),
+                }
+            }
         }
         match r.message {
             m @ Message::QueueWarning(_) => push(&mut self.queue_warnings, (meta, m)),
@@ -236,7 +258,10 @@ fn garbage_bsm(rng: &mut ChaCha8Rng, message: &Message) -> Option<Message> {
     Some(Message::BasicSafetyMessage(b))
 }
 
-const KINDS: [&str; 15] = [
+/// The default mix: the kinds before the verification-flood ones.
+const DEFAULT_KINDS: usize = 15;
+
+const KINDS: [&str; 17] = [
     "random",
     "truncated",
     "bitflip",
@@ -252,6 +277,8 @@ const KINDS: [&str; 15] = [
     "distinct_ids",
     "altered",
     "replay_live",
+    "made_up_cert",
+    "bad_signature",
 ];
 
 /// Sender ids of `distinct_ids` start here (above every other id used).
@@ -366,6 +393,40 @@ impl Flood {
                     meta: fresh_meta(&meta, sender, self.seq, now),
                 }
                 .emit(&[], &mut out);
+                Some(out)
+            }
+            "made_up_cert" | "bad_signature" => {
+                let made_up = kind == "made_up_cert";
+                let held = if made_up {
+                    &self.learnt.with_certificate
+                } else {
+                    &self.learnt.with_digest
+                };
+                let (wsm, time) = held.as_ref()?;
+                let mut w = wsm.clone();
+                let at = w.windows(8).position(|x| x == time.to_be_bytes())?;
+                let t64 = v2x_node::security::time64(now);
+                w[at..at + 8].copy_from_slice(&t64.to_be_bytes());
+                let n = w.len();
+                rng.fill(&mut w[n - 32..]);
+                if made_up {
+                    // The certificate's own signature s: its last 32 octets.
+                    let unwrapped = ieee1609dot2::unwrap_wsm(&w).ok()?;
+                    let spdu = v2x_security::parse_signed(unwrapped.dot2).ok()?;
+                    let v2x_security::SignerRef::Certificate { bytes, .. } = spdu.signer else {
+                        return None;
+                    };
+                    let end = bytes.as_ptr() as usize - w.as_ptr() as usize + bytes.len();
+                    rng.fill(&mut w[end - 32..end]);
+                }
+                let f = self.learnt.frames.back()?;
+                let meta = LinkFrame::new_checked(&f[..]).ok()?.meta();
+                let sender = if made_up { FLOOD_ID + 5 } else { FLOOD_ID + 6 };
+                let mut out = Vec::new();
+                LinkFrameRepr {
+                    meta: fresh_meta(&meta, sender, self.seq, now),
+                }
+                .emit(&w, &mut out);
                 Some(out)
             }
             "empty" => Some(Vec::new()),

@@ -22,6 +22,9 @@ use crate::types::Instant;
 use crate::wsm::{parse_wsm_secured, DropReason, Received};
 
 /// How an offered frame went.
+// Returned and matched at once, never stored: boxing the outcome would cost
+// an allocation a frame for nothing.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, PartialEq)]
 pub enum Offered {
     /// It waits for its verification.
@@ -76,7 +79,7 @@ impl SecureReceive {
         let parsed = parse_signed(unwrapped.dot2).ok();
         let frame = Pending {
             taken: now,
-            rx: rx.clone(),
+            rx: *rx,
             wsm: Bytes::copy_from_slice(wsm),
         };
         let Some(verifier) = self.inbound.verifier() else {

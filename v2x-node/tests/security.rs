@@ -45,6 +45,7 @@ fn node(pki: &Pki, credential: Credential) -> (Outbound, Inbound) {
     let security = NodeSecurity {
         credential: Some(credential),
         trust: Some(trust(pki)),
+        receiver: None,
     };
     (Outbound::new(&security), Inbound::new(&security))
 }
@@ -119,6 +120,7 @@ fn each_refusal_is_dropped_under_its_1609_2_name() {
     let scaled = NodeSecurity {
         credential: None,
         trust: Some(trust(&pki).at_time_scale(10.0)),
+        receiver: None,
     };
     assert!(parse_wsm_secured(&wsm, &mut Inbound::new(&scaled), t).is_ok());
 

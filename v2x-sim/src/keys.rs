@@ -262,8 +262,8 @@ impl Keys {
             SecurityMode::Signed => NodeSecurity {
                 credential: Some(self.credential(role, index)),
                 trust: verifies.then(|| self.trust.clone()),
-                receiver: verifies.then(|| match role {
-                    // RSUs and the UAV do nothing else: all of a CPU.
+                // RSUs and the UAV do nothing else: all of a CPU.
+                receiver: verifies.then_some(match role {
                     Role::Rsu | Role::Uav => ReceiverConfig {
                         share: 1.0,
                         ..self.receiver
