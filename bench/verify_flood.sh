@@ -42,35 +42,47 @@ run() { # receiver flood(0|1)
   local flood_pid=
   if [ "$flood" = 1 ]; then
     nice -n 19 "$TARGET/examples/flood" --kinds made_up_cert,bad_signature --rate "$RATE" \
-      --duration-s 14 --start-at "$start" --time-scale "$SCALE" >"$dir/flood.out" 2>"$dir/flood.log" &
+      --duration-s 12 --start-at "$start" --time-scale "$SCALE" >"$dir/flood.out" 2>"$dir/flood.log" &
     flood_pid=$!
   fi
   wait "$obu" || true
   kill "$rsu" "$uav" 2>/dev/null || true
   wait "$rsu" "$uav" 2>/dev/null || true
-  [ -n "$flood_pid" ] && { kill "$flood_pid" 2>/dev/null || true; wait "$flood_pid" 2>/dev/null || true; }
+  # The flood runs its 12 s (the run's 11 s and the start) and prints what it sent.
+  [ -n "$flood_pid" ] && { wait "$flood_pid" 2>/dev/null || true; }
   python3 - "$dir" "$receiver" "$flood" <<'EOF'
 import json, sys
 d, receiver, flood = sys.argv[1:]
 m = json.load(open(f"{d}/obu/metrics.json"))
 s = m["messages"]["senders"]
 genuine = sum(s.get(k, {}).get("accepted", 0) for k in ("1", "2"))
+def sent_in(x):
+    if isinstance(x, dict):
+        return sum(v if k in ("queue_warnings_sent", "tims_sent") and isinstance(v, int) else sent_in(v) for k, v in x.items())
+    if isinstance(x, list):
+        return sum(sent_in(v) for v in x)
+    return 0
 sent = 0
 for role in ("rsu", "uav"):
     try:
-        j = json.load(open(f"{d}/{role}/sender.json"))
-        sent += j.get("queue_warnings_sent", 0) + j.get("tims_sent", 0) + j.get("speed_harmonizations_sent", 0)
+        sent += sent_in(json.load(open(f"{d}/{role}/sender.json")))
     except (OSError, ValueError):
         pass
 rt = m.get("runtime", {})
-metrics = m.get("metrics") or m
-act = m.get("activation")
 flooded = sum(v.get("received", 0) for k, v in s.items() if int(k) >= 9000)
+flood_rate = None
+try:
+    for line in open(f"{d}/flood.out"):
+        if line.startswith("rate_per_s="):
+            flood_rate = float(line.split("=")[1])
+except OSError:
+    pass
 print(json.dumps({
-    "receiver": receiver, "flood": flood == "1", "flood_frames_at_car": flooded,
+    "receiver": receiver, "flood": flood == "1", "flood_sent_per_s": flood_rate,
+    "flood_frames_at_car": flooded,
     "genuine_accepted": genuine, "genuine_sent": sent,
-    "activated": act is not None,
-    "speed_at_boq_mps": metrics.get("speed_at_boq_mps"),
+    "activation_distance_m": m.get("activation_distance_m"),
+    "speed_at_boq_mps": m.get("speed_at_boq_mps"),
     "tick_p99_ms": rt.get("tick_lateness_ms_p99"), "tick_max_ms": rt.get("tick_lateness_ms_max"),
     "peak_rss_mib": round(rt.get("peak_rss_kib", 0) / 1024, 1),
     "verify_queue": m["messages"].get("verify_queue"),

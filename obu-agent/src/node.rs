@@ -520,6 +520,17 @@ impl Node for ObuNode {
         self.outbox.pop_front()
     }
 
+    fn poll_deadline(&self) -> Option<Instant> {
+        if self.done {
+            return None;
+        }
+        Some(if self.p.driven {
+            self.next_bsm
+        } else {
+            self.next_control.min(self.next_bsm)
+        })
+    }
+
     fn poll_timeout(&self) -> Option<Instant> {
         if self.done {
             return None;

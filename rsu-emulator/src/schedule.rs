@@ -63,6 +63,10 @@ impl Node for SenderNode {
         self.accepted.pop_front()
     }
 
+    fn poll_deadline(&self) -> Option<Instant> {
+        Some(self.next_sh.map_or(self.next_qw, |sh| sh.min(self.next_qw)))
+    }
+
     fn poll_timeout(&self) -> Option<Instant> {
         let own = self.next_sh.map_or(self.next_qw, |sh| sh.min(self.next_qw));
         Some(self.receive.next_work().map_or(own, |v| v.min(own)))

@@ -197,17 +197,22 @@ pub async fn drive_with_input<N: Node, W: Write>(
             );
             drift_us = drift;
         }
-        if let Some(due) = node.poll_timeout().filter(|t| *t <= now) {
+        if node.poll_timeout().is_some_and(|t| t <= now) {
             // On the channel model, what its radio measured, before it
             // decides what and how to send.
             if let Some((windows, busy_sum)) = transport.channel_busy(now) {
                 node.channel_busy(windows, busy_sum);
             }
-            ticks.record(
-                now.saturating_since(due)
-                    .div_f64(clock.scale.max(f64::MIN_POSITIVE)),
-            );
+            // Lateness of the node's own timer, counted when it is served
+            // (its deadline moves): not the verification work it queues.
+            let deadline = node.poll_deadline().filter(|t| *t <= now);
             node.handle_timeout(now);
+            if let Some(d) = deadline.filter(|d| node.poll_deadline() != Some(*d)) {
+                ticks.record(
+                    now.saturating_since(d)
+                        .div_f64(clock.scale.max(f64::MIN_POSITIVE)),
+                );
+            }
             let _ = position_tx.send(node.position());
         }
         // What the node accepted off its receive queue.

@@ -120,6 +120,15 @@ pub trait Node {
     #[must_use]
     fn poll_timeout(&self) -> Option<Instant>;
 
+    /// The earliest of the node's own timers (what it must do on time:
+    /// the OBU agent's control tick and BSMs), without work it scheduled
+    /// for itself when it can (verifying what waits): what the driver
+    /// measures timer lateness on. Default: [`Self::poll_timeout`].
+    #[must_use]
+    fn poll_deadline(&self) -> Option<Instant> {
+        self.poll_timeout()
+    }
+
     /// Advances the node's timers to `now`.
     fn handle_timeout(&mut self, now: Instant);
 

@@ -316,6 +316,8 @@ pub struct ReceiveQueue {
     /// New certificates carried by frames waiting, with how many carry
     /// each: a digest naming one waits behind them.
     pending_certificates: HashMap<Id8, u32>,
+    /// When the oldest frame waiting came (the queue was empty before it).
+    ready_at: Instant,
     /// Frames pushed out, not yet taken by [`Self::poll_evicted`].
     evicted: VecDeque<RxInfo>,
     /// When the verifier may start its next verification.
@@ -354,6 +356,7 @@ impl ReceiveQueue {
             failed_certificates: Memory::new(config.failed_capacity),
             pending_certificates: HashMap::new(),
             evicted: VecDeque::new(),
+            ready_at: Instant::from_micros(0),
             free_at: None,
             slice: (Instant::from_micros(0), 0),
             batch_left: 0,
@@ -493,6 +496,9 @@ impl ReceiveQueue {
                 }
             }
         }
+        if self.depth == 0 {
+            self.ready_at = queued.frame.taken;
+        }
         let queue = self.flows.entry(flow).or_default();
         if queue.is_empty() {
             match flow {
@@ -533,12 +539,14 @@ impl ReceiveQueue {
             return None;
         }
         let (at, spent) = self.slice;
+        // Nothing is due before the first frame waiting came.
+        let at = at.max(self.ready_at);
         if self.config.scheduling == Scheduling::Fifo && matches!(self.config.cost, Cost::Measured)
         {
             // Due at once (the old receiver has no budget).
             return Some(at);
         }
-        let free = self.free_at.unwrap_or(at);
+        let free = self.free_at.map_or(at, |f| f.max(self.ready_at));
         if spent >= self.config.slice_us && free <= at {
             // The slice is used up: after the driver's next turn.
             return Some(at + std::time::Duration::from_micros(1));
