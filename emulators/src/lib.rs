@@ -253,10 +253,13 @@ impl CommonArgs {
         };
         let file = std::fs::File::create(path)
             .with_context(|| format!("cannot create {}", path.display()))?;
-        Ok(Some(
-            v2x_io::pcap::WsmPcapWriter::new(file)
-                .with_context(|| format!("--pcap {}", path.display()))?,
-        ))
+        // A capture that cannot be written (a full disk) is logged and
+        // reported, never takes the run with it.
+        let (writer, header) = v2x_io::pcap::WsmPcapWriter::start(file);
+        if let Err(e) = header {
+            tracing::error!(path = %path.display(), error = %e, "--pcap: the capture cannot be written; the run goes on without it");
+        }
+        Ok(Some(writer))
     }
 
     /// Runs `node` on UDP multicast with these flags until `done(node)` or

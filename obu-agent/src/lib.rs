@@ -26,6 +26,7 @@ pub mod congestion;
 pub mod consistency;
 pub mod node;
 pub mod output;
+mod recent;
 pub mod stats;
 pub mod validate;
 

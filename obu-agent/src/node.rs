@@ -1,7 +1,7 @@
 //! The ego OBU agent as a sans-IO node: receive, validate, fuse, DSH,
 //! vehicle, BSMs.
 
-use std::collections::{HashSet, VecDeque};
+use std::collections::VecDeque;
 use std::time::Duration;
 
 use bytes::Bytes;
@@ -17,6 +17,7 @@ use v2x_scenario::{CongestionAlgorithm, Road, Scenario};
 use crate::bsm::{car_bsm, BSM_INTERVAL};
 use crate::congestion::{J2945Params, J2945};
 use crate::consistency::Consistency;
+use crate::recent::Recent;
 use crate::stats::{MessageStats, MAX_AGE_SAMPLES};
 use crate::validate::{check_header, queue_reports};
 
@@ -28,9 +29,6 @@ pub const EGO_ID: NodeId = NodeId(100);
 /// behind (a suspended host, `--start-at` in the past) catches up in slices
 /// and its driver sees a shutdown request between them.
 pub const MAX_CATCH_UP_STEPS: u32 = 1_000;
-
-/// Recently accepted message keys remembered for duplicate detection.
-const DUPLICATE_WINDOW: usize = 512;
 
 /// Accepted WSMs held for [`Node::poll_accepted`] at most (the oldest go).
 const ACCEPTED_HELD: usize = 64;
@@ -104,29 +102,6 @@ impl ObuParams {
         self.security.trust = self.security.trust.map(|t| t.at_time_scale(time_scale));
         self.security.receiver = self.security.receiver.map(|r| r.on_wall_clock(time_scale));
         self
-    }
-}
-
-/// Message keys (sender id, msgCnt, generation time) recently accepted.
-#[derive(Debug, Default, Clone)]
-struct Recent {
-    order: VecDeque<(u32, u8, i64)>,
-    set: HashSet<(u32, u8, i64)>,
-}
-
-impl Recent {
-    fn contains(&self, key: &(u32, u8, i64)) -> bool {
-        self.set.contains(key)
-    }
-
-    fn insert(&mut self, key: (u32, u8, i64)) {
-        self.order.push_back(key);
-        self.set.insert(key);
-        if self.order.len() > DUPLICATE_WINDOW {
-            if let Some(old) = self.order.pop_front() {
-                self.set.remove(&old);
-            }
-        }
     }
 }
 

@@ -177,12 +177,23 @@ pub struct WsmPcapWriter<W: Write> {
     /// Octets of the stream up to the end of the last whole record.
     whole: u64,
     torn: bool,
+    /// The global header could not be written: nothing is.
+    stopped: bool,
 }
 
 impl<W: Write> WsmPcapWriter<W> {
     /// Starts a capture (writes the global header, big-endian, microsecond
     /// timestamps).
     pub fn new(writer: W) -> Result<Self, PcapError> {
+        let (this, header) = Self::start(writer);
+        header.map(|()| this)
+    }
+
+    /// As [`Self::new`], but a failure to write the global header (a full
+    /// disk) gives a writer that writes nothing (every record
+    /// [`PcapError::Stopped`]) beside the error, so that a run can go on
+    /// without its capture and say so.
+    pub fn start(writer: W) -> (Self, Result<(), PcapError>) {
         let header = PcapHeader {
             datalink: DataLink::IEEE802_11_RADIOTAP,
             snaplen: SNAPLEN,
@@ -191,16 +202,26 @@ impl<W: Write> WsmPcapWriter<W> {
             ..PcapHeader::default()
         };
         let mut record = Vec::with_capacity(512);
-        header.write_to(&mut record)?;
+        let encoded = header.write_to(&mut record).map(|_| ());
         let mut this = WsmPcapWriter {
             writer,
             sequence: 0,
             record,
             whole: 0,
             torn: false,
+            stopped: false,
         };
-        this.write_record()?;
-        Ok(this)
+        let written = encoded
+            .map_err(PcapError::from)
+            .and_then(|()| this.write_record());
+        this.stopped = written.is_err();
+        (this, written)
+    }
+
+    /// Whether it writes nothing more (its header failed, or a record was
+    /// cut short).
+    pub fn is_stopped(&self) -> bool {
+        self.stopped || self.torn
     }
 
     /// Writes one WSM with timestamp `time` (since the Unix epoch).
@@ -210,7 +231,7 @@ impl<W: Write> WsmPcapWriter<W> {
         meta: &RadioMeta,
         wsm: &[u8],
     ) -> Result<(), PcapError> {
-        if self.torn {
+        if self.is_stopped() {
             return Err(PcapError::Stopped);
         }
         self.record.clear();
@@ -307,9 +328,9 @@ impl<W: Write> PcapTap<W> {
     /// A tap writing to `writer`.
     pub fn new(writer: WsmPcapWriter<W>) -> Self {
         PcapTap {
+            failed: writer.is_stopped(),
             writer,
             frames: 0,
-            failed: false,
         }
     }
 

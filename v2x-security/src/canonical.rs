@@ -32,7 +32,7 @@ use rasn_its::ieee1609dot2::{
     Certificate, ExplicitCertificate, ToBeSignedCertificate, VerificationKeyIndicator,
 };
 
-use crate::cert::sha256;
+use crate::digest::sha256;
 
 /// The compressed form of an uncompressed point (the parity of y from its
 /// last octet: no curve arithmetic), or `None` when it is not uncompressed.

@@ -29,10 +29,7 @@ use crate::time::duration_us;
 /// A HashedId8: the low-order (last) 8 octets of a SHA-256 hash.
 pub type Id8 = [u8; 8];
 
-/// SHA-256.
-pub fn sha256(data: &[u8]) -> [u8; 32] {
-    Sha256::digest(data).into()
-}
+pub use crate::digest::sha256;
 
 /// The HashedId8 of a certificate whose COER octets hash to `hash`.
 pub fn id8_of_hash(hash: &[u8; 32]) -> Id8 {

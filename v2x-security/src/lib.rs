@@ -26,6 +26,7 @@
 
 pub mod canonical;
 pub mod cert;
+pub mod digest;
 pub mod guard;
 pub mod pki;
 pub mod sign;

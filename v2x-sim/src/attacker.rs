@@ -187,6 +187,23 @@ impl AttackerNode {
         }
     }
 
+    /// `wsm`, sent now as its next frame.
+    fn transmit(&mut self, now: Instant, wsm: Bytes) -> Transmit {
+        self.seq = self.seq.wrapping_add(1);
+        self.stats.sent += 1;
+        Transmit {
+            meta: TxMeta {
+                sender: self.id,
+                seq: self.seq,
+                tx_time: now,
+                position: self.position,
+                tx_power_dbm: self.tx_power_dbm,
+                channel: self.channel,
+            },
+            wsm,
+        }
+    }
+
     /// Flips one random bit of the MessageFrame inside `wsm`.
     fn altered(&mut self, wsm: &[u8]) -> Option<Bytes> {
         let unwrapped = v2x_codec::ieee1609dot2::unwrap_wsm(wsm).ok()?;
@@ -243,19 +260,7 @@ impl Node for AttackerNode {
             // One frame per turn; the rest of those due on later turns.
             *next = (*next + self.min_gap).max(now);
             let wsm = flood.frame(now, &mut self.rng);
-            self.seq = self.seq.wrapping_add(1);
-            self.stats.sent += 1;
-            return Some(Transmit {
-                meta: TxMeta {
-                    sender: self.id,
-                    seq: self.seq,
-                    tx_time: now,
-                    position: self.position,
-                    tx_power_dbm: self.tx_power_dbm,
-                    channel: self.channel,
-                },
-                wsm,
-            });
+            return Some(self.transmit(now, wsm));
         }
         while let Some((due, _)) = self.pending.front() {
             if *due > now {
@@ -267,19 +272,7 @@ impl Node for AttackerNode {
                 continue;
             }
             self.last_sent = Some(now);
-            self.seq = self.seq.wrapping_add(1);
-            self.stats.sent += 1;
-            return Some(Transmit {
-                meta: TxMeta {
-                    sender: self.id,
-                    seq: self.seq,
-                    tx_time: now,
-                    position: self.position,
-                    tx_power_dbm: self.tx_power_dbm,
-                    channel: self.channel,
-                },
-                wsm,
-            });
+            return Some(self.transmit(now, wsm));
         }
         None
     }

@@ -33,8 +33,7 @@
 //! waits when a batch starts) during which the node's control loop waits,
 //! as a single-threaded agent that verifies every frame as it reads it.
 
-use std::collections::{HashMap, HashSet, VecDeque};
-use std::hash::Hash;
+use std::collections::{HashMap, VecDeque};
 
 use bytes::Bytes;
 use v2x_security::{Id8, SignerRef};
@@ -42,132 +41,17 @@ use v2x_security::{Id8, SignerRef};
 use crate::node::RxInfo;
 use crate::types::{Instant, NodeId};
 
+mod config;
+mod memory;
+
+pub use config::{Cost, ReceiverConfig, Scheduling};
+use memory::Memory;
+
 /// Evicted frames held for [`ReceiveQueue::poll_evicted`] at most.
 const EVICTED_HELD: usize = 64;
 
 /// Of this many turns when both classes wait, one goes to the other class.
 pub const OTHER_EVERY: u32 = 8;
-
-/// How the queue orders frames.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Scheduling {
-    /// Flows by signer and sender, known signers first (module docs).
-    Fair,
-    /// Arrival order, in batches the control loop waits for: the old
-    /// receiver.
-    Fifo,
-}
-
-impl Scheduling {
-    /// `fair` or `fifo`.
-    pub const fn name(self) -> &'static str {
-        match self {
-            Scheduling::Fair => "fair",
-            Scheduling::Fifo => "fifo",
-        }
-    }
-}
-
-/// What one verification costs the node.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Cost {
-    /// Modelled, for runs on virtual time (deterministic): µs of CPU per
-    /// signature verification and per certificate-chain verification.
-    Fixed {
-        /// One SPDU signature.
-        signature_us: u32,
-        /// One certificate's issuer signature.
-        chain_us: u32,
-    },
-    /// Measured: the wall time each verification took (processes).
-    Measured,
-}
-
-impl Cost {
-    /// The model's defaults, this machine's measured rates rounded
-    /// (BENCHMARKS.md, "IEEE 1609.2 signing and verification": 7,400 to
-    /// 12,900 cached verifications a second on one core, 1,800 to 2,800
-    /// with the chain): 100 µs a signature, 300 µs a chain.
-    pub const DEFAULT_FIXED: Cost = Cost::Fixed {
-        signature_us: 100,
-        chain_us: 300,
-    };
-}
-
-/// The receive queue's limits and budget.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ReceiverConfig {
-    /// How frames are ordered.
-    pub scheduling: Scheduling,
-    /// Share of one CPU (0 < share <= 1) the verifier may use: after a
-    /// verification that took `c`, the next starts `c / share` later.
-    pub share: f64,
-    /// Credit the verifier may bank while idle, µs of CPU: a burst after a
-    /// quiet spell is verified at once, up to this much.
-    pub burst_us: u64,
-    /// Most CPU spent verifying in one call ([`Cost::Measured`]), µs:
-    /// the driver's timers and receptions are served between slices.
-    pub slice_us: u64,
-    /// How a verification's cost is known.
-    pub cost: Cost,
-    /// Frames waiting, all flows together.
-    pub max_queued: usize,
-    /// Frames waiting in one flow.
-    pub max_per_source: usize,
-    /// SPDUs (and, as many, certificates) that failed, remembered.
-    pub failed_capacity: usize,
-    /// Emulation seconds per wall second (a process's `--time-scale`):
-    /// CPU is wall time.
-    pub time_scale: f64,
-}
-
-impl Default for ReceiverConfig {
-    /// Fair; half a CPU; 20 ms of burst; 2 ms slices; the fixed cost
-    /// model; 1,024 frames waiting, 64 per flow; 4,096 failures
-    /// remembered; real time.
-    fn default() -> Self {
-        ReceiverConfig {
-            scheduling: Scheduling::Fair,
-            share: 0.5,
-            burst_us: 20_000,
-            slice_us: 2_000,
-            cost: Cost::DEFAULT_FIXED,
-            max_queued: 1024,
-            max_per_source: 64,
-            failed_capacity: 4096,
-            time_scale: 1.0,
-        }
-    }
-}
-
-impl ReceiverConfig {
-    /// The same limits for a process whose clock runs `time_scale`
-    /// emulation seconds per wall second: costs measured, CPU in wall time.
-    pub fn on_wall_clock(mut self, time_scale: f64) -> Self {
-        self.cost = Cost::Measured;
-        self.time_scale = if time_scale.is_finite() && time_scale > 0.0 {
-            time_scale
-        } else {
-            1.0
-        };
-        self
-    }
-
-    /// The old receiver ([`Scheduling::Fifo`]): all of a CPU, no credit,
-    /// 4,096 frames waiting (the UDP transport's handover queue), no
-    /// failures remembered.
-    pub fn fifo() -> Self {
-        ReceiverConfig {
-            scheduling: Scheduling::Fifo,
-            share: 1.0,
-            burst_us: 0,
-            max_queued: 4096,
-            max_per_source: 4096,
-            failed_capacity: 0,
-            ..ReceiverConfig::default()
-        }
-    }
-}
 
 /// A frame taken off the link, waiting for its verification.
 #[derive(Debug, Clone, PartialEq)]
@@ -234,48 +118,6 @@ enum Flow {
     Known(Id8, NodeId),
     /// Other class: a link-layer sender.
     Other(NodeId),
-}
-
-/// A set that forgets its oldest members beyond its capacity.
-#[derive(Debug, Clone)]
-struct Memory<T> {
-    set: HashSet<T>,
-    order: VecDeque<T>,
-    capacity: usize,
-}
-
-impl<T: Copy + Eq + Hash> Memory<T> {
-    fn new(capacity: usize) -> Self {
-        Memory {
-            set: HashSet::new(),
-            order: VecDeque::new(),
-            capacity,
-        }
-    }
-
-    fn contains(&self, item: &T) -> bool {
-        self.set.contains(item)
-    }
-
-    /// Whether it was new.
-    fn insert(&mut self, item: T) -> bool {
-        if self.capacity == 0 || !self.set.insert(item) {
-            return false;
-        }
-        self.order.push_back(item);
-        while self.order.len() > self.capacity {
-            if let Some(old) = self.order.pop_front() {
-                self.set.remove(&old);
-            }
-        }
-        true
-    }
-
-    fn remove(&mut self, item: &T) {
-        if self.set.remove(item) {
-            self.order.retain(|x| x != item);
-        }
-    }
 }
 
 /// A frame in a flow.
