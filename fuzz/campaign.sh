@@ -29,7 +29,7 @@ BUILD=(-s "$SANITIZER")
 # can be a flood of 64 datagrams, or up to 65 s of control ticks): 512 octets still
 # reach every bound (128 floods pass MAX_PAIRS' 8,192 pairs, 16 the queue's 1,024).
 declare -A FLAGS=([receive_path]="-max_len=512")
-ALL=(uper_decode uper_roundtrip wsmp_dot2 link_frame obu_datagram receive_path spdu_verify)
+ALL=(uper_decode uper_roundtrip wsmp_dot2 link_frame obu_datagram receive_path spdu_verify ifm_datagram trust_folder)
 TARGETS=("$@")
 [ ${#TARGETS[@]} -eq 0 ] && TARGETS=("${ALL[@]}")
 cargo fuzz build "${BUILD[@]}" || exit 1

@@ -136,10 +136,19 @@ fn json(path: &Path) -> Value {
     serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
 
-/// Whether `sub` is a subsequence of `all`.
-fn subsequence(sub: &[Vec<u8>], all: &[Vec<u8>]) -> bool {
-    let mut it = all.iter();
-    sub.iter().all(|s| it.any(|a| a == s))
+/// Whether every datagram of `sub` is one of `all`, each at most as often.
+fn sub_multiset(sub: &[Vec<u8>], all: &[Vec<u8>]) -> bool {
+    let mut left: std::collections::HashMap<&[u8], usize> = std::collections::HashMap::new();
+    for a in all {
+        *left.entry(a.as_slice()).or_default() += 1;
+    }
+    sub.iter().all(|s| match left.get_mut(s.as_slice()) {
+        Some(n) if *n > 0 => {
+            *n -= 1;
+            true
+        }
+        _ => false,
+    })
 }
 
 /// Checks one node's sinks against its capture and its counters.
@@ -179,15 +188,17 @@ fn check_node(
                     .then(|| p.form(form_of).0.to_vec())
             })
             .collect();
+        // Verifying nodes serve their senders in turn (the receive queue):
+        // each sender's order is kept, not the order across senders.
+        assert!(
+            sub_multiset(datagrams, &expected),
+            "{what} {form}: not among the accepted receptions"
+        );
         if all_accepted {
             assert_eq!(
-                datagrams, &expected,
-                "{what} {form}: the accepted receptions, in order"
-            );
-        } else {
-            assert!(
-                subsequence(datagrams, &expected),
-                "{what} {form}: not the receptions in order"
+                datagrams.len(),
+                expected.len(),
+                "{what} {form}: every accepted reception"
             );
         }
         for (k, d) in datagrams.iter().enumerate() {

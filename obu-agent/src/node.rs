@@ -539,9 +539,12 @@ impl Node for ObuNode {
 
 impl ObuNode {
     /// What the verifier's budget allows at `now` of the frames waiting.
+    /// Each is then checked and used as of when it was taken off the link,
+    /// as an inline verifier would have: its age is the link's, the wait
+    /// for verification is the queue's (`verify_queue.max_wait_us`).
     fn drain_verified(&mut self, now: Instant) {
         while let Some((frame, result)) = self.receive.poll_verified(now) {
-            self.received(now, &frame.rx, &frame.wsm, result);
+            self.received(frame.taken, &frame.rx, &frame.wsm, result);
         }
     }
 

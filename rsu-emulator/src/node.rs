@@ -311,7 +311,8 @@ impl SenderNode {
                     self.accepted.pop_front();
                 }
             }
-            self.received(now, &frame.rx, parsed);
+            // As of when it was taken off the link (its verification waited).
+            self.received(frame.taken, &frame.rx, parsed);
         }
     }
 
