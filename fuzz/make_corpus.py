@@ -144,6 +144,26 @@ def length_prefixed(*files):
     return b"".join(struct.pack(">H", len(f)) + f for f in files)
 
 
+def ifm_datagrams():
+    """ifm_datagram inputs: a source pick (0 loopback, 1 outside the default
+    allow-list) and a V2X Hub Immediate Forward datagram around real TIMs and
+    BSMs from the shared vectors, and a short SPaT."""
+    def ifm(ty, psid, channel, signature, payload):
+        return (
+            f"Version=0.7\nType={ty}\nPSID={psid}\nPriority=7\nTxMode=CONT\n"
+            f"TxChannel={channel}\nTxInterval=0\nDeliveryStart=\nDeliveryStop=\n"
+            f"Signature={signature}\nEncryption=False\nPayload={payload}\n"
+        ).encode()
+    tims = [t.hex().upper() for t in hex_lines("tim_hex.txt")][:6]
+    bsms = [b.hex().upper() for b in hex_lines("bsm_hex.txt")][:3]
+    out = []
+    for pick in (0, 1):
+        out += [bytes([pick]) + ifm("TIM", "0x8003", 178, "True", t) for t in tims]
+        out += [bytes([pick]) + ifm("BSM", "0x20", 172, "False", b) for b in bsms]
+        out.append(bytes([pick]) + ifm("SPAT", "0x8002", 183, "True", "0013"))
+    return out
+
+
 def write(target, seeds):
     out = FUZZ / "corpus" / target
     out.mkdir(parents=True, exist_ok=True)
@@ -179,6 +199,7 @@ def main():
         "link_frame": write("link_frame", links),
         "obu_datagram": write("obu_datagram", [b"\x03" + w for w in wsms] + [b"\x00" + l for l in links]),
         "spdu_verify": write("spdu_verify", dot2_vectors()),
+        "ifm_datagram": write("ifm_datagram", ifm_datagrams()),
     }
     counts["spdu_verify"] += genuine_spdus(FUZZ / "corpus" / "spdu_verify")
     # The real certificate in every slot (it chains to no root here).
