@@ -107,36 +107,35 @@ def dot2_vectors():
     return out
 
 
-def genuine_spdus(out):
-    """Has the spdu_verify target write its genuine signed SPDUs (its own
-    PKI's, both signer forms, sequences) into `out`: signing takes the
-    crate's code, so the fuzz binary does it (SPDU_VERIFY_SEEDS). Builds it
-    if needed; without cargo-fuzz the target starts from dot2 vectors only."""
-    env = dict(os.environ, RUSTC_BOOTSTRAP="1", SPDU_VERIFY_SEEDS=str(out))
+def seeds_from_target(target, variable, out, what):
+    """Has fuzz target `target` write its own seeds into `out` (the path in
+    the environment variable `variable`; signing takes the crate's code, so
+    the fuzz binary does it). Builds it if needed; without cargo-fuzz it
+    prints why and the target starts from the other seeds. Returns how many
+    `genuine-*` seeds `out` holds."""
+    env = dict(os.environ, RUSTC_BOOTSTRAP="1", **{variable: str(out)})
     try:
         subprocess.run(
-            ["cargo", "fuzz", "run", "spdu_verify", str(out), "--", "-runs=0"],
+            ["cargo", "fuzz", "run", target, str(out), "--", "-runs=0"],
             cwd=FUZZ, env=env, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
         )
     except (OSError, subprocess.CalledProcessError) as e:
-        print(f"make_corpus.py: no genuine SPDUs for spdu_verify ({e})")
+        print(f"make_corpus.py: no {what} for {target} ({e})")
     return len(list(out.glob("genuine-*")))
+
+
+def genuine_spdus(out):
+    """The spdu_verify target's genuine signed SPDUs (its own PKI's, both
+    signer forms, sequences), SPDU_VERIFY_SEEDS."""
+    return seeds_from_target("spdu_verify", "SPDU_VERIFY_SEEDS", out, "genuine SPDUs")
 
 
 def trust_folders(out):
-    """Has the trust_folder target write its seed folders into `out`
-    (TRUST_FOLDER_SEEDS): genuine certificates of its own PKI, and the
-    planted files the checks refuse (another encoding of a certificate, a CA
-    in an end-entity slot, another PKI's authority); like genuine_spdus."""
-    env = dict(os.environ, RUSTC_BOOTSTRAP="1", TRUST_FOLDER_SEEDS=str(out))
-    try:
-        subprocess.run(
-            ["cargo", "fuzz", "run", "trust_folder", str(out), "--", "-runs=0"],
-            cwd=FUZZ, env=env, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-        )
-    except (OSError, subprocess.CalledProcessError) as e:
-        print(f"make_corpus.py: no seed folders for trust_folder ({e})")
-    return len(list(out.glob("genuine-*")))
+    """The trust_folder target's seed folders (TRUST_FOLDER_SEEDS): genuine
+    certificates of its own PKI, and the planted files the checks refuse
+    (another encoding of a certificate, a CA in an end-entity slot, another
+    PKI's authority)."""
+    return seeds_from_target("trust_folder", "TRUST_FOLDER_SEEDS", out, "seed folders")
 
 
 def length_prefixed(*files):
