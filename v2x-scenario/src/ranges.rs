@@ -346,6 +346,16 @@ pub fn check(s: &Scenario) -> Result<(), OutOfRange> {
         f64::from(sec.verify_queue_frames),
         Range::closed(1.0, 65_536.0),
     );
+    c.field(
+        "security.certificate_cache_mib",
+        f64::from(sec.certificate_cache_mib),
+        Range::closed(1.0, 4096.0),
+    );
+    c.field(
+        "security.key_table_mib",
+        f64::from(sec.key_table_mib),
+        Range::closed(0.0, 4096.0),
+    );
     for (i, a) in s.attacker.iter().enumerate() {
         c.field(format!("attacker.{i}.position_m"), a.position_m, ALONG);
         c.field(

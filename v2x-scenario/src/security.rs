@@ -57,6 +57,13 @@ pub struct SecurityTable {
     pub chain_cost_us: u32,
     /// Frames waiting for verification at most, all senders together.
     pub verify_queue_frames: u32,
+    /// Memory for the signer certificates a verifier learns from SPDUs,
+    /// MiB (least recently used evicted first; about 1 KiB each).
+    pub certificate_cache_mib: u32,
+    /// Memory for signers' precomputed key tables, MiB (a signer gets one
+    /// from its second SPDU while there is room; without one it still
+    /// verifies, more slowly).
+    pub key_table_mib: u32,
 }
 
 /// `[security] receiver`.
@@ -92,6 +99,8 @@ impl Default for SecurityTable {
             verify_cost_us: 100,
             chain_cost_us: 300,
             verify_queue_frames: 1024,
+            certificate_cache_mib: 16,
+            key_table_mib: 128,
         }
     }
 }

@@ -62,10 +62,18 @@ pub const CHAIN_SIGNATURE_INVALID: &str = "issuer signature does not verify";
 /// The verifier's limits.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct VerifierConfig {
-    /// End-entity certificates kept (oldest evicted first). Each costs
-    /// about [`KeyTable::SIZE`] (90 KiB) for its key's table, once it
-    /// has signed a second SPDU.
+    /// End-entity certificates learned from SPDUs kept at most, whatever
+    /// their memory (least recently used evicted first). Default: no count,
+    /// only `certificate_bytes` bounds them.
     pub max_certificates: usize,
+    /// Memory for the certificates learned from SPDUs (each entry's
+    /// estimate, well under 2 KiB for a certificate of this PKI; least
+    /// recently used evicted first).
+    pub certificate_bytes: usize,
+    /// Memory for signers' key tables ([`KeyTable::SIZE`] each; module
+    /// docs of the cache: a signer gets one from its second SPDU while
+    /// there is room, tables idle for a second make room).
+    pub table_bytes: usize,
     /// Oldest generationTime accepted, before `now`.
     pub max_age_us: u64,
     /// Furthest generationTime accepted, after `now` (clock skew).
@@ -75,14 +83,16 @@ pub struct VerifierConfig {
 }
 
 impl Default for VerifierConfig {
-    /// The project's defaults (not from a standard): 256 certificates
-    /// (about 23 MiB of key tables at most),
+    /// The project's defaults (not from a standard): 16 MiB of learned
+    /// certificates (thousands of signers), 128 MiB of key tables,
     /// generationTime from 2 s before to 0.5 s after `now` (a few BSM
     /// intervals; J2945/1 leaves the window to the application), 4096
     /// SPDUs of replay memory (2 s of traffic from 200 senders at 10 Hz).
     fn default() -> Self {
         VerifierConfig {
-            max_certificates: 256,
+            max_certificates: usize::MAX,
+            certificate_bytes: 16 << 20,
+            table_bytes: 128 << 20,
             max_age_us: 2_000_000,
             max_ahead_us: 500_000,
             replay_capacity: 4096,
@@ -114,6 +124,14 @@ pub struct VerifierStats {
     /// entry, no chain verification, no new entry.
     #[serde(default)]
     pub certificate_variants: u64,
+    /// Signer key tables built (from a certificate's second SPDU, while the
+    /// table budget had room).
+    #[serde(default)]
+    pub key_tables_built: u64,
+    /// Key tables dropped: idle ones making room, and those of evicted
+    /// certificates.
+    #[serde(default)]
+    pub key_tables_dropped: u64,
 }
 
 /// A verified SPDU.
@@ -237,9 +255,9 @@ impl Verifier {
         }
         let id = info.id;
         let key = identity(&certificate, certificate_coer);
-        let max = self.config.max_certificates;
+        let limits = self.limits();
         self.cache
-            .insert(key, Entry::new(info, Some(checked), true), max);
+            .insert(key, Entry::new(info, Some(checked), true), limits);
         Ok(id)
     }
 
@@ -253,9 +271,23 @@ impl Verifier {
         let info = CertInfo::new(&certificate, certificate_coer).map_err(cert_error)?;
         let id = info.id;
         let key = identity(&certificate, certificate_coer);
-        let max = self.config.max_certificates;
-        self.cache.insert(key, Entry::new(info, None, true), max);
+        let limits = self.limits();
+        self.cache.insert(key, Entry::new(info, None, true), limits);
         Ok(id)
+    }
+
+    fn limits(&self) -> cache::Limits {
+        cache::Limits {
+            max_learned: self.config.max_certificates,
+            learned_bytes: self.config.certificate_bytes,
+            table_bytes: self.config.table_bytes,
+        }
+    }
+
+    /// Octets held by the certificates learned from SPDUs and by all key
+    /// tables (estimates, bounded by `certificate_bytes` and `table_bytes`).
+    pub fn cache_bytes(&self) -> (usize, usize) {
+        self.cache.bytes()
     }
 
     /// Its limits.
@@ -273,7 +305,11 @@ impl Verifier {
 
     /// What the verifier has done.
     pub fn stats(&self) -> VerifierStats {
-        self.stats
+        VerifierStats {
+            key_tables_built: self.cache.tables_built,
+            key_tables_dropped: self.cache.tables_dropped,
+            ..self.stats
+        }
     }
 
     /// Certificates learned from SPDUs in the cache now (not counting
@@ -367,13 +403,8 @@ impl Verifier {
         let transient;
         let (info, table) = match source {
             Source::Cached(key) => {
-                let entry = self.cache.get_mut(&key).expect("resolved above");
-                entry.uses = entry.uses.saturating_add(1);
-                if entry.uses >= 2 && entry.table.is_none() {
-                    entry.table = Some(Box::new(KeyTable::new(
-                        &(*entry.info.key.as_affine()).into(),
-                    )));
-                }
+                let limits = self.limits();
+                let entry = self.cache.use_entry(&key, now_us, limits);
                 (&entry.info, entry.table.as_deref())
             }
             Source::Trusted => (self.trusted.get(&signer).expect("resolved above"), None),
@@ -474,15 +505,16 @@ impl Verifier {
             return Ok(Source::Cached(key));
         }
         let (info, checked) = self.check_chain(certificate, bytes)?;
-        let max = self.config.max_certificates;
-        if max == 0 && self.cache.get(&key).is_none() {
-            // A cache of none: this SPDU alone is checked with it.
-            return Ok(Source::Transient(Box::new(info)));
+        let limits = self.limits();
+        let entry = Entry::new(info.clone(), Some(checked), false);
+        match self.cache.insert(key, entry, limits) {
+            Some(evicted) => {
+                self.stats.cache_evictions += evicted;
+                Ok(Source::Cached(key))
+            }
+            // Not kept (a cache of none): this SPDU alone is checked with it.
+            None => Ok(Source::Transient(Box::new(info))),
         }
-        self.stats.cache_evictions +=
-            self.cache
-                .insert(key, Entry::new(info, Some(checked), false), max);
-        Ok(Source::Cached(key))
     }
 
     /// Checks `certificate`'s link to a trusted CA; its info and the point

@@ -181,6 +181,8 @@ impl Keys {
         let config = VerifierConfig {
             max_age_us: sec.max_age_ms.saturating_mul(1000),
             max_ahead_us: sec.max_ahead_ms.saturating_mul(1000),
+            certificate_bytes: (sec.certificate_cache_mib as usize) << 20,
+            table_bytes: (sec.key_table_mib as usize) << 20,
             ..VerifierConfig::default()
         };
         let trust = Trust::new(
