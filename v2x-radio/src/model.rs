@@ -59,6 +59,7 @@
 mod closed_forms;
 mod dist;
 mod pair;
+mod stream;
 
 use std::collections::HashMap;
 use std::sync::Arc;
@@ -68,8 +69,9 @@ pub use self::closed_forms::{
     nakagami_range_m, pdr_at, pdr_range_m,
 };
 use self::dist::{Fading, JitterDist};
-pub use self::pair::LIVE_STREAMS;
-use self::pair::{PairState, StreamBudget, STREAMS};
+use self::pair::PairState;
+use self::stream::StreamKey;
+use crate::idhash::IdHashBuilder;
 use crate::loss::Delivery;
 #[cfg(doc)]
 use crate::loss::LossReason;
@@ -131,9 +133,9 @@ pub struct RadioModel {
     seed: u64,
     receiver: NodeId,
     epoch: Instant,
-    pairs: HashMap<NodeId, PairState>,
-    /// Where its pairs' places for ready streams come from ([`STREAMS`]).
-    budget: &'static StreamBudget,
+    pairs: HashMap<NodeId, PairState, IdHashBuilder>,
+    /// Its pairs' stream key (from `seed`).
+    key: StreamKey,
     /// Frames decided so far (the pairs' use clock).
     uses: u64,
     /// Pair states forgotten to stay within [`MAX_PAIRS`].
@@ -192,8 +194,8 @@ impl RadioModel {
             seed,
             receiver,
             epoch,
-            pairs: HashMap::new(),
-            budget: &STREAMS,
+            pairs: HashMap::default(),
+            key: StreamKey::new(seed),
             uses: 0,
             evicted: 0,
         })
@@ -296,13 +298,7 @@ impl RadioModel {
         }
         self.uses += 1;
         let uses = self.uses;
-        let (config, base, seed, rx, budget) = (
-            &self.config,
-            &self.base,
-            self.seed,
-            self.receiver,
-            self.budget,
-        );
+        let (config, base, key, rx) = (&self.config, &self.base, &self.key, self.receiver);
         let pair_jitter = &self.pair_jitter;
         let pair = self.pairs.entry(tx.sender).or_insert_with(|| {
             let matching = || {
@@ -323,16 +319,16 @@ impl RadioModel {
             // As in `resolve_pair`, the last override that sets it wins.
             let jitter = matching()
                 .filter(|(_, (_, j))| j.is_some())
-                .map(|(k, _)| k)
+                .map(|(k, _)| k as u32)
                 .next_back();
-            PairState::new(effective, jitter, seed, tx.sender, rx, budget)
+            PairState::new(effective, jitter, key, tx.sender, rx)
         });
         pair.last_used = uses;
         let jitter = pair
             .jitter
-            .and_then(|k| pair_jitter[k].as_ref())
+            .and_then(|k| pair_jitter[k as usize].as_ref())
             .unwrap_or(&self.base_jitter);
-        let draws = pair.draw(distance, jitter, &self.fading, seed);
+        let draws = pair.draw(distance, jitter, &self.fading, key);
         let burst = pair.step_gilbert(&draws);
         let power_dbm = match pair.decide(&draws, burst, t_s, tx, distance) {
             Ok(p) => p,

@@ -83,6 +83,40 @@ pub(crate) struct Node {
     pub(crate) pending: DeliveryQueue<Due>,
 }
 
+/// An entry of [`MediumState::due`]: the delivery time and the scheduling
+/// order in one integer (`at << 64 | order`; orders are unique, so it alone
+/// orders the entries, in one comparison), the receiver's slot and the
+/// entry's order in that receiver's queue.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct DueAt {
+    key: u128,
+    rx: u32,
+    order: u64,
+}
+
+impl DueAt {
+    fn at(&self) -> Instant {
+        Instant((self.key >> 64) as u64)
+    }
+}
+
+impl PartialEq for DueAt {
+    fn eq(&self, other: &Self) -> bool {
+        self.key == other.key
+    }
+}
+impl Eq for DueAt {}
+impl PartialOrd for DueAt {
+    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
+}
+impl Ord for DueAt {
+    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
+        self.key.cmp(&other.key)
+    }
+}
+
 /// Where a node is, and whether it listens: apart from [`Node`], so that
 /// what every frame and every move reads of many nodes is a few octets each
 /// (a 10,000-car road's nodes do not fit a cache; these do).
@@ -175,7 +209,7 @@ pub(crate) struct MediumState {
     /// queue)` of every delivery scheduled, across receivers. An entry whose
     /// frame its receiver's queue dropped is skipped when it comes up (its
     /// order no longer heads that queue).
-    pub(crate) due: BinaryHeap<Reverse<(Instant, u64, usize, u64)>>,
+    pub(crate) due: BinaryHeap<Reverse<DueAt>>,
     pub(crate) order: u64,
     /// Transmissions with deliveries still pending, by slot.
     pub(crate) frames: Vec<Option<InFlight>>,
@@ -348,7 +382,11 @@ impl MediumState {
             .pending
             .push_evicting(at, size, due, |old| evicted.push(old.tx));
         self.order += 1;
-        self.due.push(Reverse((at, self.order, rx, pushed.order)));
+        self.due.push(Reverse(DueAt {
+            key: u128::from(at.micros()) << 64 | u128::from(self.order),
+            rx: rx as u32,
+            order: pushed.order,
+        }));
     }
 
     /// Stores frame `slot` for its `scheduled` deliveries (or frees the
@@ -392,7 +430,8 @@ impl MediumState {
 
     /// Drops index entries whose frames their receivers' queues dropped.
     pub(crate) fn skip_dropped(&mut self) {
-        while let Some(&Reverse((_, _, rx, order))) = self.due.peek() {
+        while let Some(&Reverse(DueAt { rx, order, .. })) = self.due.peek() {
+            let rx = rx as usize;
             if self.nodes[rx]
                 .pending
                 .peek()
@@ -407,15 +446,16 @@ impl MediumState {
     /// When the next delivery is due, if any.
     pub(crate) fn next_due(&mut self) -> Option<Instant> {
         self.skip_dropped();
-        self.due.peek().map(|Reverse((at, ..))| *at)
+        self.due.peek().map(|Reverse(d)| d.at())
     }
 
     /// The next delivery due at or before `now`, in timestamp order (ties in
     /// scheduling order).
     pub(crate) fn pop_delivery(&mut self, now: Instant) -> Option<Delivered> {
         self.skip_dropped();
-        let &Reverse((at, _, rx, _)) = self.due.peek()?;
-        if at > now {
+        let &Reverse(next) = self.due.peek()?;
+        let rx = next.rx as usize;
+        if next.at() > now {
             return None;
         }
         self.due.pop();

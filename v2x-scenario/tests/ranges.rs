@@ -31,7 +31,10 @@ fn out_of_range_values_are_refused_naming_the_key() {
         ("queue.back_m=nan", "queue.back_m"),
         ("ego.speed_mps=inf", "ego.speed_mps"),
         ("road.origin.lat=91", "road.origin.lat"),
-        ("security.certificate_cache_mib=0", "security.certificate_cache_mib"),
+        (
+            "security.certificate_cache_mib=0",
+            "security.certificate_cache_mib",
+        ),
         ("security.key_table_mib=5000", "security.key_table_mib"),
     ] {
         let err = load(set).expect_err(set);

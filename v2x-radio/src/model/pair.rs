@@ -1,16 +1,14 @@
-//! One transmitter-receiver pair of a [`crate::RadioModel`]: its random
-//! stream (kept ready within a process budget, else parked at its
-//! position), its Gilbert-Elliott state, and the decision of one frame
-//! (steps 0 and 3-5 of the model's module docs).
+//! One transmitter-receiver pair of a [`crate::RadioModel`]: its place in
+//! its random stream ([`super::stream`]), its Gilbert-Elliott state, and
+//! the decision of one frame (steps 0 and 3-5 of the model's module docs).
 
-use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Arc;
 
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
+use rand::Rng;
 
 use super::closed_forms::{gilbert_bad_fraction, mean_rx_power_dbm, nakagami_range_m};
 use super::dist::{Fading, JitterDist};
+use super::stream::{Stream, StreamKey};
 use crate::config::{LinkConfig, LinkModel};
 use crate::loss::LossReason;
 use crate::propagation::{nakagami_m, pdr_at, pdr_range_m, DISTANCE_EPSILON_M, NAKAGAMI_M_NEAR};
@@ -29,7 +27,7 @@ pub(super) struct FrameDraws {
 }
 
 /// State of one transmitter-receiver pair.
-#[derive(Debug)]
+#[derive(Debug, Clone)]
 pub(super) struct PairState {
     /// Shared with every pair that no override touches (most of them), so a
     /// pair costs its random stream and a few words, not a config copy.
@@ -38,19 +36,11 @@ pub(super) struct PairState {
     /// law it is in [`RadioModel`]'s `pair_jitter`, or `None` for the base
     /// law (the laws are built and checked once, by [`RadioModel::new`]:
     /// a pair holds no copy of one, nor of the fading law).
-    pub(super) jitter: Option<usize>,
-    /// Its random stream (`ChaCha8`, seeded from the model's seed, on the
-    /// stream of the pair's ids), kept ready while the process holds fewer
-    /// than [`LIVE_STREAMS`]; otherwise only its position is kept
-    /// (`word_pos`) and the stream is rebuilt there for each frame, to the
-    /// same numbers (ChaCha seeks exactly).
-    pub(super) rng: Option<Box<ChaCha8Rng>>,
-    /// The stream's id.
+    pub(super) jitter: Option<u32>,
+    /// Its random stream's id (`tx << 32 | rx`; the key is the model's).
     stream: u64,
-    /// Where the stream stands, in 32-bit words, while `rng` is `None`.
-    word_pos: u128,
-    /// Where its place for a ready stream comes from.
-    budget: &'static StreamBudget,
+    /// Where the stream stands, in 32-bit words.
+    pub(super) word_pos: u64,
     /// Gilbert-Elliott state: in the bad state.
     bad: bool,
     pub(super) last_delivery: Instant,
@@ -61,15 +51,13 @@ pub(super) struct PairState {
 impl PairState {
     pub(super) fn new(
         config: Arc<LinkConfig>,
-        jitter: Option<usize>,
-        seed: u64,
+        jitter: Option<u32>,
+        key: &StreamKey,
         tx: NodeId,
         rx: NodeId,
-        budget: &'static StreamBudget,
     ) -> Self {
         let stream = u64::from(tx.0) << 32 | u64::from(rx.0);
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        rng.set_stream(stream);
+        let mut rng = Stream::at(key, stream, 0);
         let start: f64 = rng.gen();
         let bad = config
             .gilbert
@@ -77,10 +65,8 @@ impl PairState {
         PairState {
             config,
             jitter,
-            word_pos: rng.get_word_pos(),
-            rng: budget.reserve().then(|| Box::new(rng)),
             stream,
-            budget,
+            word_pos: rng.pos(),
             bad,
             last_delivery: Instant::ZERO,
             last_used: 0,
@@ -88,33 +74,22 @@ impl PairState {
     }
 
     /// The frame's draws, `jitter` being the pair's jitter law, `fading`
-    /// the model's fading law and `seed` the model's seed.
+    /// the model's fading law and `key` the model's stream key.
     pub(super) fn draw(
         &mut self,
         distance_m: f64,
         jitter: &JitterDist,
         fading: &Fading,
-        seed: u64,
+        key: &StreamKey,
     ) -> FrameDraws {
-        if self.rng.is_none() {
-            let mut rng = ChaCha8Rng::seed_from_u64(seed);
-            rng.set_stream(self.stream);
-            rng.set_word_pos(self.word_pos);
-            if self.budget.reserve() {
-                // Room again: ready from now on.
-                self.rng = Some(Box::new(rng));
-            } else {
-                let draws = Self::draws(&mut rng, &self.config, distance_m, jitter, fading);
-                self.word_pos = rng.get_word_pos();
-                return draws;
-            }
-        }
-        let rng = self.rng.as_deref_mut().expect("a ready stream");
-        Self::draws(rng, &self.config, distance_m, jitter, fading)
+        let mut rng = Stream::at(key, self.stream, self.word_pos);
+        let draws = Self::draws(&mut rng, &self.config, distance_m, jitter, fading);
+        self.word_pos = rng.pos();
+        draws
     }
 
     fn draws(
-        rng: &mut ChaCha8Rng,
+        rng: &mut Stream<'_>,
         config: &LinkConfig,
         distance_m: f64,
         jitter: &JitterDist,
@@ -222,82 +197,5 @@ impl PairState {
             return Err(LossReason::Random);
         }
         Ok(power_dbm)
-    }
-}
-
-/// Pair streams the process keeps ready, over all its receivers (each a
-/// ChaCha8 state with its 64-word buffer: 336 B on the heap, 22 MB in
-/// all). A pair created beyond keeps only its position in its stream, and
-/// the stream is rebuilt there for each frame, to the same numbers (so no
-/// output depends on the budget): about 0.1 µs more per frame, where
-/// 1000 cars that decode all hold a million pairs (`scale.toml`, 2 s: a
-/// peak of 269 MiB instead of 790 MiB with every stream ready, for CPU
-/// within the run-to-run spread; BENCHMARKS.md). Runs within the budget
-/// (up to about 250 cars that decode all) cost nothing more.
-pub const LIVE_STREAMS: usize = 65_536;
-
-/// A bound on the ready pair streams held at once.
-#[derive(Debug)]
-pub(super) struct StreamBudget {
-    pub(super) held: AtomicUsize,
-    max: usize,
-}
-
-impl StreamBudget {
-    pub(super) const fn new(max: usize) -> Self {
-        StreamBudget {
-            held: AtomicUsize::new(0),
-            max,
-        }
-    }
-
-    /// Takes a place for a ready stream, if one is free.
-    fn reserve(&self) -> bool {
-        self.held
-            .fetch_update(Ordering::Relaxed, Ordering::Relaxed, |n| {
-                (n < self.max).then_some(n + 1)
-            })
-            .is_ok()
-    }
-
-    fn release(&self) {
-        self.held.fetch_sub(1, Ordering::Relaxed);
-    }
-}
-
-/// The process's [`LIVE_STREAMS`].
-pub(super) static STREAMS: StreamBudget = StreamBudget::new(LIVE_STREAMS);
-
-impl Drop for PairState {
-    fn drop(&mut self) {
-        if self.rng.is_some() {
-            self.budget.release();
-        }
-    }
-}
-
-impl Clone for PairState {
-    /// A copy with its own place for a ready stream, or parked at the same
-    /// position when none is free.
-    fn clone(&self) -> Self {
-        let rng = self
-            .rng
-            .as_ref()
-            .filter(|_| self.budget.reserve())
-            .map(|r| Box::new(ChaCha8Rng::clone(r)));
-        PairState {
-            config: Arc::clone(&self.config),
-            jitter: self.jitter,
-            word_pos: self
-                .rng
-                .as_ref()
-                .map_or(self.word_pos, |r| r.get_word_pos()),
-            rng,
-            stream: self.stream,
-            budget: self.budget,
-            bad: self.bad,
-            last_delivery: self.last_delivery,
-            last_used: self.last_used,
-        }
     }
 }

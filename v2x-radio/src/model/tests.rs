@@ -2,7 +2,6 @@
 
 use super::*;
 use crate::config::{Gilbert, PairOverride};
-use std::sync::atomic::Ordering;
 
 /// A frame's metadata at 20 dBm on channel 172.
 fn tx_meta(sender: u32, seq: u32, tx_time: Instant, position: GeoPos) -> TxMeta {
@@ -144,7 +143,7 @@ fn frames_stamped_ahead_do_not_hold_back_the_genuine_sender() {
 }
 
 #[test]
-fn parked_streams_draw_what_ready_ones_draw() {
+fn a_pairs_numbers_do_not_depend_on_other_pairs_nor_on_copies() {
     // Every draw matters: Nakagami fading near the reach, jitter, and a
     // Gilbert-Elliott chain.
     let c = LinkConfig {
@@ -162,27 +161,16 @@ fn parked_streams_draw_what_ready_ones_draw() {
     // About 850 m: -92 dBm on average against -94 dBm of sensitivity.
     let there = GeoPos::new(40.0, -82.99);
     let frame = |sender: u32, ms: u64| tx_meta(sender, ms as u32, Instant::from_millis(ms), there);
-    // One place for a ready stream in one model, none in the other.
-    static ONE: StreamBudget = StreamBudget::new(1);
-    static NONE: StreamBudget = StreamBudget::new(0);
-    let mut ready = RadioModel {
-        budget: &ONE,
-        ..RadioModel::new(&c, 7, NodeId(2), Instant::ZERO).unwrap()
-    };
-    let mut parked = RadioModel {
-        budget: &NONE,
-        ..RadioModel::new(&c, 7, NodeId(2), Instant::ZERO).unwrap()
-    };
-    // Sender 9 takes the one place first.
-    ready.deliver(Instant::ZERO, &frame(9, 0), &here);
+    let mut alone = RadioModel::new(&c, 7, NodeId(2), Instant::ZERO).unwrap();
+    let mut busy = RadioModel::new(&c, 7, NodeId(2), Instant::ZERO).unwrap();
     let (mut delivered, mut lost) = (0, 0);
-    let mut compare = |ready: &mut RadioModel, parked: &mut RadioModel, i: u64| {
+    let mut compare = |alone: &mut RadioModel, busy: &mut RadioModel, i: u64| {
         let at = Instant::from_millis(10 * i);
-        // Other senders' parked streams drawn between: each pair has its
-        // own numbers.
-        parked.deliver(at, &frame(1000 + (i % 64) as u32, 10 * i), &here);
-        let a = ready.deliver_with_power(at, &frame(1, 10 * i), &here);
-        let b = parked.deliver_with_power(at, &frame(1, 10 * i), &here);
+        // Other senders' frames drawn between: each pair has its own
+        // numbers.
+        busy.deliver(at, &frame(1000 + (i % 64) as u32, 10 * i), &here);
+        let a = alone.deliver_with_power(at, &frame(1, 10 * i), &here);
+        let b = busy.deliver_with_power(at, &frame(1, 10 * i), &here);
         assert_eq!(a, b, "frame {i}");
         match a.0 {
             Delivery::Deliver { .. } => delivered += 1,
@@ -190,36 +178,37 @@ fn parked_streams_draw_what_ready_ones_draw() {
         }
     };
     for i in 1..1_000 {
-        compare(&mut ready, &mut parked, i);
+        compare(&mut alone, &mut busy, i);
     }
-    assert!(ready.pairs[&NodeId(1)].rng.is_none());
-    assert!(parked.pairs.values().all(|p| p.rng.is_none()));
-    // Sender 9 forgotten: its place goes to sender 1, whose stream goes on
-    // ready from where it stood.
-    ready.pairs.remove(&NodeId(9));
-    for i in 1_000..2_000 {
-        compare(&mut ready, &mut parked, i);
-    }
-    assert!(ready.pairs[&NodeId(1)].rng.is_some());
-    assert_eq!(ONE.held.load(Ordering::Relaxed), 1);
     assert!(
         delivered > 100 && lost > 100,
         "{delivered} delivered, {lost} lost"
     );
-    // A copy finds no place: parked where the original stands, it goes on
-    // with the original's numbers, and gives back nothing when dropped.
-    let mut copy = ready.clone();
-    assert!(copy.pairs[&NodeId(1)].rng.is_none());
-    for i in 2_000..2_200 {
+    // A copy goes on with the original's numbers.
+    let mut copy = busy.clone();
+    for i in 1_000..1_200 {
         let at = Instant::from_millis(10 * i);
         assert_eq!(
-            ready.deliver_with_power(at, &frame(1, 10 * i), &here),
+            busy.deliver_with_power(at, &frame(1, 10 * i), &here),
             copy.deliver_with_power(at, &frame(1, 10 * i), &here),
             "frame {i}"
         );
     }
-    drop(copy);
-    assert_eq!(ONE.held.load(Ordering::Relaxed), 1);
-    drop(ready);
-    assert_eq!(ONE.held.load(Ordering::Relaxed), 0);
+    // A pair forgotten starts afresh from its seed.
+    busy.pairs.remove(&NodeId(1));
+    let mut fresh = RadioModel::new(&c, 7, NodeId(2), Instant::ZERO).unwrap();
+    for i in 1..200 {
+        let at = Instant::from_millis(10 * i);
+        assert_eq!(
+            busy.deliver_with_power(at, &frame(1, 10 * i), &here),
+            fresh.deliver_with_power(at, &frame(1, 10 * i), &here),
+            "frame {i}"
+        );
+    }
+}
+
+#[test]
+fn a_pair_costs_64_octets_with_its_key() {
+    // A million pairs (1,000 cars that all receive) in 64 MB, not 949.
+    assert!(std::mem::size_of::<(NodeId, PairState)>() <= 64);
 }
