@@ -55,6 +55,23 @@ pub struct RunArgs {
     /// (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
+    /// Threads for the run (a frame's receivers decided in parallel; every
+    /// output is the same for any number) [1, 256]. Default: the available
+    /// cores.
+    #[arg(long)]
+    pub threads: Option<usize>,
+}
+
+/// Most threads `--threads` and `--jobs` take.
+pub const MAX_THREADS: usize = 256;
+
+/// `n` for the flag `flag` when it is in [1, [`MAX_THREADS`]].
+pub fn check_threads(flag: &str, n: usize) -> anyhow::Result<usize> {
+    if (1..=MAX_THREADS).contains(&n) {
+        Ok(n)
+    } else {
+        anyhow::bail!("{flag} {n} is outside the allowed range [1, {MAX_THREADS}]")
+    }
 }
 
 pub use v2x_sim::ProfileRun;
@@ -76,6 +93,16 @@ fn write_pki(scenario: &Scenario, dir: &Path) -> anyhow::Result<()> {
 /// Runs a scenario and writes its outputs.
 pub fn execute(args: RunArgs) -> anyhow::Result<()> {
     let scenario = Scenario::load(&args.scenario, &args.set)?;
+    let cores = std::thread::available_parallelism().map_or(1, usize::from);
+    let threads = check_threads("--threads", args.threads.unwrap_or(cores))?;
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .context("thread pool")?
+        .install(|| execute_in_pool(args, scenario))
+}
+
+fn execute_in_pool(args: RunArgs, scenario: Scenario) -> anyhow::Result<()> {
     let choice = args.profile;
     let profiles: Vec<Profile> = match choice {
         Some(ProfileChoice::All) => Profile::ALL.to_vec(),

@@ -36,7 +36,7 @@ fn sweep(grid: &str, seeds_from: Option<u64>) -> Table {
         text = format!("base_seed = {b}\n{text}");
     }
     let grid = Grid::from_toml_str(&text).unwrap();
-    run_sweep(&quick(), &grid, 2, false).unwrap().0
+    run_sweep(&quick(), &grid, 2, 1, false).unwrap().0
 }
 
 /// Mean of `metric` over the rows where `column == value` (absent counts as
@@ -267,7 +267,7 @@ fn grid_errors_are_reported_before_any_run() {
     assert_eq!(Grid::parse(many, true).unwrap().runs(), 4_294_967_295);
     // A bad value fails on the scenario, naming the point.
     let grid = Grid::from_toml_str("seeds = 50\n[axes]\n\"link.loss\" = [0.1, 1.5]").unwrap();
-    let err = run_sweep(&quick(), &grid, 2, false).unwrap_err();
+    let err = run_sweep(&quick(), &grid, 2, 1, false).unwrap_err();
     assert!(format!("{err:#}").contains("link.loss=1.5"), "{err:#}");
 }
 

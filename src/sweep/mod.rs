@@ -105,6 +105,12 @@ pub struct SweepArgs {
     /// Runs in parallel. Default: the available cores.
     #[arg(long)]
     pub jobs: Option<usize>,
+    /// Threads within each run when runs go one at a time (`--jobs 1`; a
+    /// frame's receivers decided in parallel, results the same for any
+    /// number). With more jobs each run is one thread and the jobs share
+    /// the cores. Default: the available cores.
+    #[arg(long)]
+    pub threads: Option<usize>,
     /// Do not draw the figures.
     #[arg(long)]
     pub no_plot: bool,
@@ -178,12 +184,14 @@ pub struct MergeArgs {
     pub no_plot: bool,
 }
 
-/// Runs the whole grid on `scenario_text` with `jobs` threads; `progress`
-/// draws a progress bar on stderr (hidden when stderr is not a terminal).
+/// Runs the whole grid on `scenario_text` with `jobs` runs at a time (one
+/// at a time: on `threads` threads); `progress` draws a progress bar on
+/// stderr (hidden when stderr is not a terminal).
 pub fn run_sweep(
     scenario_text: &str,
     grid: &Grid,
     jobs: usize,
+    threads: usize,
     progress: bool,
 ) -> anyhow::Result<(Table, Manifest)> {
     let (base, base_seed) = check_grid(scenario_text, grid)?;
@@ -192,7 +200,7 @@ pub fn run_sweep(
         scenario_text,
         grid,
         base_seed,
-        jobs,
+        (jobs, threads),
         progress,
         &mut done,
         |_| true,
@@ -215,7 +223,8 @@ fn check_grid(scenario_text: &str, grid: &Grid) -> anyhow::Result<(Scenario, u64
 }
 
 /// Runs every run of the grid that `keep` selects (a shard's, or all) and
-/// `done` lacks on `jobs` threads, handing each one's cells to `record` as
+/// `done` lacks, `jobs` at a time (one at a time on `threads` threads),
+/// handing each one's cells to `record` as
 /// it finishes (from the worker threads, in completion order), then adds
 /// them to `done`. Returns how many ran.
 #[allow(clippy::too_many_arguments)] // private; every caller names each one
@@ -223,7 +232,7 @@ fn run_missing(
     scenario_text: &str,
     grid: &Grid,
     base_seed: u64,
-    jobs: usize,
+    (jobs, threads): (usize, usize),
     progress: bool,
     done: &mut BTreeMap<usize, Cells>,
     keep: impl Fn(usize) -> bool,
@@ -246,40 +255,43 @@ fn run_missing(
     );
     bar.set_position(done.len() as u64);
     bar.reset_eta();
+    let sequential = jobs <= 1;
     let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(jobs.max(1))
+        .num_threads(if sequential { threads.max(1) } else { jobs })
         .build()
         .context("thread pool")?;
     // A run that fails (or panics) is recorded as a row with its error in an
     // `error` column, and the sweep goes on.
+    let one = |&run: &usize| {
+        let (sets, _, _) = grid.run_sets(base_seed, run);
+        let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            one_run::run_one(scenario_text, &sets)
+        }));
+        let cells = match r {
+            Ok(Ok(cells)) => cells,
+            Ok(Err(e)) => vec![("error".to_string(), format!("{e:#}"))],
+            Err(panic) => vec![(
+                "error".to_string(),
+                format!(
+                    "panicked: {}",
+                    panic
+                        .downcast_ref::<String>()
+                        .map(String::as_str)
+                        .or_else(|| panic.downcast_ref::<&str>().copied())
+                        .unwrap_or("(no message)")
+                ),
+            )],
+        };
+        record(run, &cells)?;
+        bar.inc(1);
+        Ok((run, cells))
+    };
     let results: Vec<(usize, Cells)> = pool.install(|| {
-        missing
-            .par_iter()
-            .map(|&run| {
-                let (sets, _, _) = grid.run_sets(base_seed, run);
-                let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                    one_run::run_one(scenario_text, &sets)
-                }));
-                let cells = match r {
-                    Ok(Ok(cells)) => cells,
-                    Ok(Err(e)) => vec![("error".to_string(), format!("{e:#}"))],
-                    Err(panic) => vec![(
-                        "error".to_string(),
-                        format!(
-                            "panicked: {}",
-                            panic
-                                .downcast_ref::<String>()
-                                .map(String::as_str)
-                                .or_else(|| panic.downcast_ref::<&str>().copied())
-                                .unwrap_or("(no message)")
-                        ),
-                    )],
-                };
-                record(run, &cells)?;
-                bar.inc(1);
-                Ok((run, cells))
-            })
-            .collect::<anyhow::Result<_>>()
+        if sequential {
+            missing.iter().map(one).collect::<anyhow::Result<_>>()
+        } else {
+            missing.par_iter().map(one).collect::<anyhow::Result<_>>()
+        }
     })?;
     bar.finish_and_clear();
     let ran = results.len();
@@ -360,9 +372,9 @@ pub fn execute(mut args: SweepArgs) -> anyhow::Result<()> {
             .map_or_else(|| "grid".into(), |s| s.to_string_lossy().into_owned());
         Path::new("out").join(format!("sweep-{stem}"))
     });
-    let jobs = args
-        .jobs
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, usize::from));
+    let cores = std::thread::available_parallelism().map_or(1, usize::from);
+    let jobs = crate::run::check_threads("--jobs", args.jobs.unwrap_or(cores))?;
+    let threads = crate::run::check_threads("--threads", args.threads.unwrap_or(cores))?;
     let (base, base_seed) = check_grid(&scenario_text, &grid)
         .with_context(|| format!("sweeping {}", scenario_path.display()))?;
     std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
@@ -390,7 +402,7 @@ pub fn execute(mut args: SweepArgs) -> anyhow::Result<()> {
         &scenario_text,
         &grid,
         base_seed,
-        jobs,
+        (jobs, threads),
         true,
         &mut done,
         |run| args.shard.is_none_or(|s| s.holds(run)),

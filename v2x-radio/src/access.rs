@@ -53,6 +53,66 @@ pub(crate) trait AccessLayer: fmt::Debug + Send {
     fn report(&self, state: &MediumState, stats: &mut MediumStats);
 }
 
+/// Receivers at least this many share a frame's decisions out among the
+/// threads of the current rayon pool ([`decide_all`]), in runs of this
+/// many.
+pub const PARALLEL_RECEIVERS: usize = 64;
+
+/// Each receiver's radio model's decision of `meta` (`receivers`: distinct
+/// slots, ascending), in that order. A receiver's decision reads and moves
+/// only its own model, so they run in parallel on the current rayon pool's
+/// threads when there are enough of them, and the decisions, merged in
+/// slot order, are the same whatever the threads.
+pub(crate) fn decide_all(
+    state: &mut MediumState,
+    now: Instant,
+    meta: &v2x_node::types::TxMeta,
+    receivers: &[usize],
+) -> Vec<Delivery> {
+    let placed = &state.placed;
+    let decide = |node: &mut crate::state::Node, rx: usize| {
+        node.model.deliver(now, meta, &placed[rx].position)
+    };
+    let mut out = vec![Delivery::Drop(crate::loss::LossReason::OutOfRange); receivers.len()];
+    if receivers.len() < PARALLEL_RECEIVERS || rayon::current_num_threads() < 2 {
+        for (o, &rx) in out.iter_mut().zip(receivers) {
+            *o = decide(&mut state.nodes[rx], rx);
+        }
+    } else {
+        split_decide(&mut state.nodes, 0, receivers, &mut out, &decide);
+    }
+    out
+}
+
+/// [`decide_all`] on `nodes` (the slots from `base` on), halving the
+/// receivers between two rayon tasks down to runs of
+/// [`PARALLEL_RECEIVERS`].
+fn split_decide<F>(
+    nodes: &mut [crate::state::Node],
+    base: usize,
+    receivers: &[usize],
+    out: &mut [Delivery],
+    decide: &F,
+) where
+    F: Fn(&mut crate::state::Node, usize) -> Delivery + Sync,
+{
+    if receivers.len() <= PARALLEL_RECEIVERS {
+        for (o, &rx) in out.iter_mut().zip(receivers) {
+            *o = decide(&mut nodes[rx - base], rx);
+        }
+        return;
+    }
+    let mid = receivers.len() / 2;
+    let split = receivers[mid] - base;
+    let (left, right) = nodes.split_at_mut(split);
+    let (out_left, out_right) = out.split_at_mut(mid);
+    let (r_left, r_right) = receivers.split_at(mid);
+    rayon::join(
+        || split_decide(left, base, r_left, out_left, decide),
+        || split_decide(right, base + split, r_right, out_right, decide),
+    );
+}
+
 /// The layer of the models without a shared channel (module docs).
 #[derive(Debug, Default)]
 pub(crate) struct Immediate;
@@ -85,13 +145,14 @@ impl AccessLayer for Immediate {
         let slot = state.alloc_frame();
         let mut scheduled = 0;
         let mut evicted = Vec::new();
-        for rx in candidates {
-            if Some(rx) == sender_slot {
-                continue;
-            }
+        let receivers: Vec<usize> = candidates
+            .into_iter()
+            .filter(|rx| Some(*rx) != sender_slot)
+            .collect();
+        let decisions = decide_all(state, now, meta, &receivers);
+        for (rx, decision) in receivers.into_iter().zip(decisions) {
             state.stats.considered += 1;
-            let node = &mut state.nodes[rx];
-            match node.model.deliver(now, meta, &state.placed[rx].position) {
+            match decision {
                 Delivery::Deliver { at, rx_power_dbm } => {
                     state.push_due(rx, slot, at, rx_power_dbm, size, &mut evicted);
                     scheduled += 1;
