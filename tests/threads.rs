@@ -66,6 +66,9 @@ fn same_on_1_and_4(scenario: &str, sets: &[&str]) -> serde_json::Value {
     serde_json::from_slice(&std::fs::read(metrics).unwrap()).unwrap()
 }
 
+// Every frame of the 150-car case takes the parallel path.
+const _: () = assert!(v2x_radio::access::PARALLEL_RECEIVERS < 150);
+
 #[test]
 fn scale_toml_is_the_same_on_one_thread_and_on_four() {
     // 150 cars within range of each other: every frame has more receivers
@@ -79,10 +82,6 @@ fn scale_toml_is_the_same_on_one_thread_and_on_four() {
     assert!(
         tx.unwrap() > 2_500 && delivered.unwrap() > 250_000,
         "{link}"
-    );
-    assert!(
-        v2x_radio::access::PARALLEL_RECEIVERS < 150,
-        "the parallel path is taken"
     );
 }
 

@@ -38,6 +38,9 @@ pub enum Offered {
 pub struct SecureReceive {
     inbound: Inbound,
     queue: Option<ReceiveQueue>,
+    /// [`NodeSecurity::verify_on_demand`], and the BSMs it took unverified.
+    on_demand: bool,
+    not_verified: u64,
 }
 
 impl SecureReceive {
@@ -49,7 +52,12 @@ impl SecureReceive {
             .receiver
             .filter(|_| inbound.verifies())
             .map(ReceiveQueue::new);
-        SecureReceive { inbound, queue }
+        SecureReceive {
+            on_demand: security.verify_on_demand && inbound.verifies(),
+            inbound,
+            queue,
+            not_verified: 0,
+        }
     }
 
     /// The verification.
@@ -59,7 +67,10 @@ impl SecureReceive {
 
     /// The queue's counters, when it has one.
     pub fn queue_stats(&self) -> Option<QueueStats> {
-        self.queue.as_ref().map(ReceiveQueue::stats)
+        self.queue.as_ref().map(|q| QueueStats {
+            not_verified: self.not_verified,
+            ..q.stats()
+        })
     }
 
     /// Frames waiting for verification.
@@ -69,6 +80,10 @@ impl SecureReceive {
 
     /// Takes `wsm`, received at `now` with `rx`.
     pub fn offer(&mut self, now: Instant, rx: &RxInfo, wsm: &[u8]) -> Offered {
+        if self.on_demand && signed_bsm(wsm) {
+            self.not_verified += 1;
+            return Offered::Done(parse_wsm_secured(wsm, &mut Inbound::unverified(), now));
+        }
         let Some(queue) = &mut self.queue else {
             return Offered::Done(parse_wsm_secured(wsm, &mut self.inbound, now));
         };
@@ -165,6 +180,18 @@ impl SecureReceive {
         queue.done(now, &taken, cpu_us, outcome, bad_certificate);
         Some((taken.frame, result))
     }
+}
+
+/// Whether `wsm` is a signed SPDU whose (unverified) MessageFrame is a BSM.
+fn signed_bsm(wsm: &[u8]) -> bool {
+    let Ok(unwrapped) = ieee1609dot2::unwrap_wsm(wsm) else {
+        return false;
+    };
+    let Ok(spdu) = parse_signed(unwrapped.dot2) else {
+        return false;
+    };
+    v2x_codec::frame::decode_message_frame(spdu.payload)
+        .is_ok_and(|f| f.message_id.0 == v2x_codec::frame::ID_BSM)
 }
 
 fn duration_us(d: Duration) -> u64 {

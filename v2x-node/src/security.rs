@@ -90,6 +90,10 @@ pub struct NodeSecurity {
     /// time never waits for a verification. `None`: inline, as each frame
     /// is received.
     pub receiver: Option<ReceiverConfig>,
+    /// J2945/1's verify-on-demand, when it verifies: signed BSMs are taken
+    /// unverified (for what a node uses them for without acting on their
+    /// content: counting the cars around it), everything else verified.
+    pub verify_on_demand: bool,
 }
 
 impl NodeSecurity {

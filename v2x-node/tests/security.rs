@@ -46,6 +46,7 @@ fn node(pki: &Pki, credential: Credential) -> (Outbound, Inbound) {
         credential: Some(credential),
         trust: Some(trust(pki)),
         receiver: None,
+        verify_on_demand: false,
     };
     (Outbound::new(&security), Inbound::new(&security))
 }
@@ -121,6 +122,7 @@ fn each_refusal_is_dropped_under_its_1609_2_name() {
         credential: None,
         trust: Some(trust(&pki).at_time_scale(10.0)),
         receiver: None,
+        verify_on_demand: false,
     };
     assert!(parse_wsm_secured(&wsm, &mut Inbound::new(&scaled), t).is_ok());
 

@@ -30,6 +30,6 @@ pub use schema::{
     DshTable, Ego, EgoEngine, Gilbert, Jitter, LinkConfig, LinkModel, Outage, PairOverride, Queue,
     Road, Rsu, Run, Scenario, Traffic, TrafficEngine, TrafficReceive, Uav, UavDetection,
 };
-pub use security::{AttackKind, Attacker, ReceiverKind, SecurityMode, SecurityTable};
+pub use security::{AttackKind, Attacker, ReceiverKind, SecurityMode, SecurityTable, VerifyPolicy};
 pub use sends::{MessageKind, Sends};
 pub use validate::ScenarioError;

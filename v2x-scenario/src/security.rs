@@ -57,6 +57,11 @@ pub struct SecurityTable {
     pub chain_cost_us: u32,
     /// Frames waiting for verification at most, all senders together.
     pub verify_queue_frames: u32,
+    /// What the ego's agent verifies: `all` (default) or `on_demand`
+    /// (J2945/1's verify-on-demand: BSMs, which it uses only to count the
+    /// cars around it for congestion control, are taken unverified; every
+    /// message it acts on is verified).
+    pub verify: VerifyPolicy,
     /// Memory for the signer certificates a verifier learns from SPDUs,
     /// MiB (least recently used evicted first; about 1 KiB each).
     pub certificate_cache_mib: u32,
@@ -64,6 +69,17 @@ pub struct SecurityTable {
     /// from its second SPDU while there is room; without one it still
     /// verifies, more slowly).
     pub key_table_mib: u32,
+}
+
+/// `[security] verify`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum VerifyPolicy {
+    /// Every signed frame verified before it is used.
+    #[default]
+    All,
+    /// The ego's agent takes BSMs unverified (module docs of the field).
+    OnDemand,
 }
 
 /// `[security] receiver`.
@@ -99,6 +115,7 @@ impl Default for SecurityTable {
             verify_cost_us: 100,
             chain_cost_us: 300,
             verify_queue_frames: 1024,
+            verify: VerifyPolicy::All,
             certificate_cache_mib: 16,
             key_table_mib: 128,
         }

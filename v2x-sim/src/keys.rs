@@ -16,7 +16,7 @@
 use std::path::Path;
 
 use v2x_node::security::{Cost, NodeSecurity, ReceiverConfig, Scheduling, Trust};
-use v2x_scenario::{ReceiverKind, Scenario, SecurityMode, SecurityTable};
+use v2x_scenario::{ReceiverKind, Scenario, SecurityMode, SecurityTable, VerifyPolicy};
 pub use v2x_security::pki::Role;
 use v2x_security::{Credential, Pki, VerifierConfig, VerifyError};
 
@@ -124,6 +124,8 @@ pub struct Keys {
     pki: LoadedPki,
     trust: Trust,
     receiver: ReceiverConfig,
+    /// What the ego verifies (`security.verify`).
+    verify: VerifyPolicy,
     extra_psid: u64,
 }
 
@@ -195,6 +197,7 @@ impl Keys {
             pki,
             trust,
             receiver: receiver_config(sec),
+            verify: sec.verify,
             extra_psid: u64::from(scenario.run.psid),
         })
     }
@@ -272,6 +275,7 @@ impl Keys {
                     },
                     _ => self.receiver,
                 }),
+                verify_on_demand: false,
             },
         }
     }
@@ -288,7 +292,10 @@ impl Keys {
 
     /// The ego's agent: signs its BSMs, verifies everything it hears.
     pub fn ego(&self) -> NodeSecurity {
-        self.node(Role::Vehicle, 0, true)
+        NodeSecurity {
+            verify_on_demand: self.verify == VerifyPolicy::OnDemand,
+            ..self.node(Role::Vehicle, 0, true)
+        }
     }
 
     /// Background car `k`: signs, verifies nothing.

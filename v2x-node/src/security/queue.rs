@@ -109,6 +109,8 @@ pub struct QueueStats {
     pub max_wait_us: u64,
     /// Batches ([`Scheduling::Fifo`]).
     pub batches: u64,
+    /// Signed BSMs taken unverified (`security.verify = "on_demand"`).
+    pub not_verified: u64,
 }
 
 /// A flow.
