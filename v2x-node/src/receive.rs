@@ -41,6 +41,7 @@ pub struct SecureReceive {
     /// [`NodeSecurity::verify_on_demand`], and the BSMs it took unverified.
     on_demand: bool,
     not_verified: u64,
+    p2pcd: Option<crate::security::P2pcd>,
 }
 
 impl SecureReceive {
@@ -57,6 +58,7 @@ impl SecureReceive {
             inbound,
             queue,
             not_verified: 0,
+            p2pcd: security.p2pcd.clone(),
         }
     }
 
@@ -67,8 +69,11 @@ impl SecureReceive {
 
     /// The queue's counters, when it has one.
     pub fn queue_stats(&self) -> Option<QueueStats> {
+        let p2pcd = self.p2pcd.as_ref().map(|p| p.stats()).unwrap_or_default();
         self.queue.as_ref().map(|q| QueueStats {
             not_verified: self.not_verified,
+            p2pcd_requested: p2pcd.requested,
+            p2pcd_answered: p2pcd.answered,
             ..q.stats()
         })
     }
@@ -80,6 +85,24 @@ impl SecureReceive {
 
     /// Takes `wsm`, received at `now` with `rx`.
     pub fn offer(&mut self, now: Instant, rx: &RxInfo, wsm: &[u8]) -> Offered {
+        let offered = self.offer_inner(now, rx, wsm);
+        if let (Some(p2pcd), Offered::Done(result)) = (&self.p2pcd, &offered) {
+            note_unknown(p2pcd, result, now);
+        }
+        offered
+    }
+
+    fn offer_inner(&mut self, now: Instant, rx: &RxInfo, wsm: &[u8]) -> Offered {
+        if let Some(p2pcd) = &self.p2pcd {
+            if let Ok(spdu) = ieee1609dot2::unwrap_wsm(wsm)
+                .map_err(|_| ())
+                .and_then(|u| parse_signed(u.dot2).map_err(|_| ()))
+            {
+                if let Some(request) = v2x_security::p2pcd_request(&spdu.header) {
+                    p2pcd.heard(request);
+                }
+            }
+        }
         if self.on_demand && signed_bsm(wsm) {
             self.not_verified += 1;
             return Offered::Done(parse_wsm_secured(wsm, &mut Inbound::unverified(), now));
@@ -178,7 +201,21 @@ impl SecureReceive {
             .modelled_cost(signatures, chains)
             .unwrap_or_else(|| duration_us(wall));
         queue.done(now, &taken, cpu_us, outcome, bad_certificate);
+        if let Some(p2pcd) = &self.p2pcd {
+            note_unknown(p2pcd, &result, now);
+        }
         Some((taken.frame, result))
+    }
+}
+
+/// A frame refused for want of its signer's certificate: ask for it.
+fn note_unknown(
+    p2pcd: &crate::security::P2pcd,
+    result: &Result<Received, DropReason>,
+    now: Instant,
+) {
+    if let Err(DropReason::Security(VerifyError::SignerCertificateNotFound(id))) = result {
+        p2pcd.want(id, now);
     }
 }
 

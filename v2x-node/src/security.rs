@@ -17,8 +17,10 @@ use v2x_security::{
 
 use crate::types::Instant;
 
+pub mod p2pcd;
 pub mod queue;
 
+pub use p2pcd::{P2pcd, P2pcdStats};
 pub use queue::{Cost, QueueStats, ReceiverConfig, Scheduling};
 
 /// 1609.2 `Time64` (TAI µs since 2004) of a node's clock reading.
@@ -94,6 +96,9 @@ pub struct NodeSecurity {
     /// unverified (for what a node uses them for without acting on their
     /// content: counting the cars around it), everything else verified.
     pub verify_on_demand: bool,
+    /// IEEE 1609.2 peer-to-peer certificate distribution ([`p2pcd`]),
+    /// shared by the node's receive path and its signer.
+    pub p2pcd: Option<P2pcd>,
 }
 
 impl NodeSecurity {
@@ -112,18 +117,23 @@ impl NodeSecurity {
 #[derive(Debug, Clone)]
 pub struct Outbound {
     signer: Option<Signer>,
+    p2pcd: Option<P2pcd>,
 }
 
 impl Outbound {
     /// Unsecured 1609.2 data.
     pub fn unsecured() -> Self {
-        Outbound { signer: None }
+        Outbound {
+            signer: None,
+            p2pcd: None,
+        }
     }
 
     /// From a node's configuration.
     pub fn new(security: &NodeSecurity) -> Self {
         Outbound {
             signer: security.credential.clone().map(Signer::new),
+            p2pcd: security.p2pcd.clone(),
         }
     }
 
@@ -136,7 +146,17 @@ impl Outbound {
     /// signed SPDU, or `None` for unsecured data.
     pub fn sign(&mut self, frame: &[u8], psid: u32, now: Instant) -> Option<Vec<u8>> {
         let signer = self.signer.as_mut()?;
-        Some(signer.sign(frame, u64::from(psid), time64(now)).0)
+        let Some(p2pcd) = &self.p2pcd else {
+            return Some(signer.sign(frame, u64::from(psid), time64(now)).0);
+        };
+        let t = time64(now);
+        // The policy's clock goes on whatever a request makes of this SPDU.
+        let mut form = signer.policy_form(t);
+        if p2pcd.take_answer() {
+            form = v2x_security::SignerForm::Certificate;
+        }
+        let request = p2pcd.take_request(now);
+        Some(signer.sign_requesting(frame, u64::from(psid), t, form, request))
     }
 }
 

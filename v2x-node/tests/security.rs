@@ -47,6 +47,7 @@ fn node(pki: &Pki, credential: Credential) -> (Outbound, Inbound) {
         trust: Some(trust(pki)),
         receiver: None,
         verify_on_demand: false,
+        p2pcd: None,
     };
     (Outbound::new(&security), Inbound::new(&security))
 }
@@ -123,6 +124,7 @@ fn each_refusal_is_dropped_under_its_1609_2_name() {
         trust: Some(trust(&pki).at_time_scale(10.0)),
         receiver: None,
         verify_on_demand: false,
+        p2pcd: None,
     };
     assert!(parse_wsm_secured(&wsm, &mut Inbound::new(&scaled), t).is_ok());
 

@@ -62,6 +62,12 @@ pub struct SecurityTable {
     /// cars around it for congestion control, are taken unverified; every
     /// message it acts on is verified).
     pub verify: VerifyPolicy,
+    /// IEEE 1609.2 peer-to-peer certificate distribution: the verifying
+    /// nodes (RSUs, UAV, the ego) ask for the certificate of a digest
+    /// signer they never saw in their next own SPDU, and answer requests
+    /// for theirs by signing their next SPDU with it. Background cars,
+    /// which verify nothing, neither ask nor answer.
+    pub p2pcd: bool,
     /// Memory for the signer certificates a verifier learns from SPDUs,
     /// MiB (least recently used evicted first; about 1 KiB each).
     pub certificate_cache_mib: u32,
@@ -116,6 +122,7 @@ impl Default for SecurityTable {
             chain_cost_us: 300,
             verify_queue_frames: 1024,
             verify: VerifyPolicy::All,
+            p2pcd: false,
             certificate_cache_mib: 16,
             key_table_mib: 128,
         }

@@ -40,7 +40,7 @@ pub use guard::ParseError;
 pub use pki::{
     signing_key_from_pem, signing_key_to_pem, Credential, Pki, PkiParams, RandomError, Role,
 };
-pub use sign::{Signer, SignerForm, SignerPolicy};
+pub use sign::{hashed_id3, p2pcd_request, Signer, SignerForm, SignerPolicy};
 pub use spdu::{decode_spdu, encode_spdu, parse_signed, FormError, SignedSpdu, SignerRef};
 pub use verify::{
     Verified, Verifier, VerifierConfig, VerifierStats, VerifyError, CHAIN_SIGNATURE_INVALID,

@@ -4,7 +4,7 @@
 
 use rasn::types::{FixedOctetString, Integer, OctetString};
 use rasn_its::ieee1609dot2::base_types::{
-    HashAlgorithm, HashedId8, Opaque, Psid, Signature, Time64,
+    HashAlgorithm, HashedId3, HashedId8, Opaque, Psid, Signature, Time64,
 };
 use rasn_its::ieee1609dot2::{
     HeaderInfo, Ieee1609Dot2Content, Ieee1609Dot2Data, SequenceOfCertificate, SignedData,
@@ -123,6 +123,12 @@ impl Signer {
         (self.sign_with(frame, psid, now_us, form), form)
     }
 
+    /// The form the signer policy gives an SPDU signed at `now_us` (its
+    /// clock moves as for [`Signer::sign`]).
+    pub fn policy_form(&mut self, now_us: u64) -> SignerForm {
+        self.policy.form(now_us)
+    }
+
     /// Signs `frame` with a given signer form and generation time (the
     /// policy is not consulted). The PSID is not checked against the
     /// certificate's permissions: receivers do that.
@@ -133,6 +139,20 @@ impl Signer {
         generation_time_us: u64,
         form: SignerForm,
     ) -> Vec<u8> {
+        self.sign_requesting(frame, psid, generation_time_us, form, None)
+    }
+
+    /// [`Signer::sign_with`], asking in headerInfo's `p2pcdLearningRequest`
+    /// for the certificate whose HashedId3 is `request` (`None`: no
+    /// field), IEEE 1609.2 peer-to-peer certificate distribution.
+    pub fn sign_requesting(
+        &self,
+        frame: &[u8],
+        psid: u64,
+        generation_time_us: u64,
+        form: SignerForm,
+        request: Option<[u8; 3]>,
+    ) -> Vec<u8> {
         let inner = Ieee1609Dot2Data {
             protocol_version: 3,
             content: Ieee1609Dot2Content::UnsecuredData(Opaque(OctetString::from(frame))),
@@ -141,10 +161,11 @@ impl Signer {
             .data(inner)
             .build()
             .expect("data is present");
-        let header_info = HeaderInfo::builder()
+        let mut header_info = HeaderInfo::builder()
             .psid(Psid(Integer::from(psid)))
             .generation_time(Time64(generation_time_us))
             .build();
+        header_info.p2pcd_learning_request = request.map(|r| HashedId3(FixedOctetString::new(r)));
         let tbs_data = ToBeSignedData {
             payload,
             header_info,
@@ -176,4 +197,16 @@ impl Signer {
         };
         rasn::coer::encode(&data).expect("SignedData encodes")
     }
+}
+
+/// The HashedId3 of the certificate whose HashedId8 is `id` (both are the
+/// low-order octets of its hash).
+pub fn hashed_id3(id: &Id8) -> [u8; 3] {
+    [id[5], id[6], id[7]]
+}
+
+/// The HashedId3 an SPDU's headerInfo asks peers for
+/// (`p2pcdLearningRequest`), if any.
+pub fn p2pcd_request(header: &HeaderInfo) -> Option<[u8; 3]> {
+    header.p2pcd_learning_request.as_ref().map(|h| *h.0)
 }

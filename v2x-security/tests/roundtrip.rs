@@ -202,3 +202,25 @@ fn a_pki_from_its_parts_issues_what_the_seeded_pki_issues() {
     assert_ne!(a.certificate_coer, b.certificate_coer);
     assert_eq!(a.certificate.issuer, b.certificate.issuer);
 }
+
+#[test]
+fn a_p2pcd_learning_request_travels_in_a_verifying_spdu() {
+    let pki = Pki::from_seed(31);
+    let mut v = verifier(&pki);
+    let s = signer(&pki, Role::Vehicle, 0);
+    let asked = v2x_security::hashed_id3(&signer(&pki, Role::Rsu, 0).id());
+    let spdu = s.sign_requesting(
+        &[0x00, 0x14, 1],
+        PSID_BSM,
+        NOW,
+        SignerForm::Certificate,
+        Some(asked),
+    );
+    let parsed = v2x_security::parse_signed(&spdu).unwrap();
+    assert_eq!(v2x_security::p2pcd_request(&parsed.header), Some(asked));
+    assert_eq!(asked, signer(&pki, Role::Rsu, 0).id()[5..]);
+    v.verify(&spdu, NOW).unwrap();
+    let plain = s.sign_with(&[0x00, 0x14, 2], PSID_BSM, NOW + 1, SignerForm::Digest);
+    let parsed = v2x_security::parse_signed(&plain).unwrap();
+    assert_eq!(v2x_security::p2pcd_request(&parsed.header), None);
+}

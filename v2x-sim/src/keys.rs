@@ -15,7 +15,7 @@
 
 use std::path::Path;
 
-use v2x_node::security::{Cost, NodeSecurity, ReceiverConfig, Scheduling, Trust};
+use v2x_node::security::{Cost, NodeSecurity, P2pcd, ReceiverConfig, Scheduling, Trust};
 use v2x_scenario::{ReceiverKind, Scenario, SecurityMode, SecurityTable, VerifyPolicy};
 pub use v2x_security::pki::Role;
 use v2x_security::{Credential, Pki, VerifierConfig, VerifyError};
@@ -126,6 +126,8 @@ pub struct Keys {
     receiver: ReceiverConfig,
     /// What the ego verifies (`security.verify`).
     verify: VerifyPolicy,
+    /// `security.p2pcd`: the verifying nodes ask for unknown certificates.
+    p2pcd: bool,
     extra_psid: u64,
 }
 
@@ -198,6 +200,7 @@ impl Keys {
             trust,
             receiver: receiver_config(sec),
             verify: sec.verify,
+            p2pcd: sec.p2pcd,
             extra_psid: u64::from(scenario.run.psid),
         })
     }
@@ -265,6 +268,8 @@ impl Keys {
         match self.mode {
             SecurityMode::Unsecured => NodeSecurity::unsecured(),
             SecurityMode::Signed => NodeSecurity {
+                p2pcd: (verifies && self.p2pcd)
+                    .then(|| P2pcd::new(self.credential(role, index).id())),
                 credential: Some(self.credential(role, index)),
                 trust: verifies.then(|| self.trust.clone()),
                 // RSUs and the UAV do nothing else: all of a CPU.

@@ -111,6 +111,10 @@ pub struct QueueStats {
     pub batches: u64,
     /// Signed BSMs taken unverified (`security.verify = "on_demand"`).
     pub not_verified: u64,
+    /// Certificates asked for by P2PCD (`security.p2pcd`).
+    pub p2pcd_requested: u64,
+    /// Own SPDUs signed with the certificate on a peer's P2PCD request.
+    pub p2pcd_answered: u64,
 }
 
 /// A flow.
