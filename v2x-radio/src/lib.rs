@@ -25,7 +25,7 @@ pub mod access;
 pub mod config;
 pub mod dot11p;
 pub mod frame;
-mod idhash;
+pub mod idhash;
 pub mod loss;
 pub mod medium;
 pub mod model;

@@ -8,6 +8,7 @@ use std::collections::{BinaryHeap, HashMap};
 
 use obu_agent::background::{BackgroundStats, BackgroundVehicle, Heard};
 use v2x_node::{Instant, Node, NodeId};
+use v2x_radio::idhash::IdHashBuilder;
 use v2x_radio::medium::MediumError;
 use v2x_radio::{Delivered, Medium};
 
@@ -15,7 +16,7 @@ use v2x_radio::{Delivered, Medium};
 #[derive(Debug, Default)]
 pub(super) struct Fleet {
     pub(super) cars: Vec<BackgroundVehicle>,
-    index: HashMap<NodeId, usize>,
+    index: HashMap<NodeId, usize, IdHashBuilder>,
     timers: BinaryHeap<Reverse<(Instant, usize)>>,
     decoded: DecodeOnce,
 }
@@ -103,7 +104,7 @@ impl Fleet {
 /// latency and jitter, far fewer frames than that).
 #[derive(Debug, Default)]
 struct DecodeOnce {
-    frames: HashMap<(NodeId, u32), (bytes::Bytes, Heard)>,
+    frames: HashMap<(NodeId, u32), (bytes::Bytes, Heard), IdHashBuilder>,
     decoded: u64,
 }
 

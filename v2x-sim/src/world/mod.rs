@@ -70,7 +70,7 @@ pub struct World {
     medium: Medium,
     nodes: Vec<AnyNode>,
     taps: Vec<Option<PcapTap<Vec<u8>>>>,
-    index: std::collections::HashMap<v2x_node::NodeId, usize>,
+    index: std::collections::HashMap<v2x_node::NodeId, usize, v2x_radio::idhash::IdHashBuilder>,
     ego: usize,
     /// The background cars ([traffic]).
     fleet: Fleet,
@@ -170,7 +170,7 @@ impl World {
         for car in platoon {
             fleet.add(&mut medium, car, listens)?;
         }
-        let mut index = std::collections::HashMap::new();
+        let mut index = std::collections::HashMap::default();
         let mut taps = Vec::new();
         for (i, n) in nodes.iter_mut().enumerate() {
             let (id, pos) = (n.node().id(), n.node().position());
