@@ -8,7 +8,7 @@ use p256::elliptic_curve::ops::Reduce;
 use p256::elliptic_curve::point::AffineCoordinates;
 use p256::elliptic_curve::sec1::ToEncodedPoint;
 use p256::elliptic_curve::{Field, PrimeField};
-use p256::{AffinePoint, FieldBytes, ProjectivePoint, Scalar};
+use p256::{AffinePoint, FieldBytes, Scalar};
 use rasn::types::{FixedOctetString, Integer};
 use rasn_its::ieee1609dot2::base_types::{
     CrlSeries, Duration, EccP256CurvePoint, EcdsaP256Signature, HashAlgorithm, HashedId3,
@@ -22,6 +22,8 @@ use rasn_its::ieee1609dot2::{
 };
 use sha2::{Digest, Sha256};
 
+use crate::ecc::ecdsa;
+use crate::ecc::point::{Affine, Jacobian};
 use crate::guard::{check_certificate, sec1_point, ParseError};
 use crate::table::KeyTable;
 use crate::time::duration_us;
@@ -255,21 +257,20 @@ const ORDER: [u8; 32] = [
 ];
 
 /// Signs a 5.3.1.2.2 digest in 1609.2 form (x-only r): ECDSA with the
-/// RFC 6979 nonce (HMAC-SHA-256), as p256's `sign_prehash` computes it,
-/// but with k*G from the generator's table.
+/// RFC 6979 nonce (HMAC-SHA-256), as p256's `sign_prehash` computes it
+/// (the same octets), but with k*G from the generator's table, read in
+/// constant time, and k^-1 by a blinded variable-time inversion.
 pub fn sign_digest(key: &SigningKey, digest: &[u8; 32]) -> EcdsaP256Signature {
     let d = key.as_nonzero_scalar();
     let z = FieldBytes::from(*digest);
     let k = rfc6979::generate_k::<Sha256, _>(&d.to_repr(), &FieldBytes::from(ORDER), &z, &[]);
     let k: Option<Scalar> = Scalar::from_repr(k).into();
-    let signed = k.and_then(|k| {
-        let k_inv: Option<Scalar> = k.invert().into();
-        let point = KeyTable::generator().mul(&k).to_affine();
-        let r = <Scalar as Reduce<U256>>::reduce_bytes(&point.x());
-        let s = k_inv? * (<Scalar as Reduce<U256>>::reduce_bytes(&z) + r * d.as_ref());
-        EcdsaSignature::from_scalars(r, s).ok()
-    });
-    // r or s zero (probability ~2^-256): p256's own signer.
+    let e = <Scalar as Reduce<U256>>::reduce_bytes(&z);
+    let signed = k
+        .and_then(|k| ecdsa::sign(d, &k, &e, &inversion_blind(d, digest)))
+        .and_then(|(r, s)| EcdsaSignature::from_scalars(r, s).ok());
+    // r or s zero, or the table's doubling case (probability ~2^-250):
+    // p256's own signer, to the same signature.
     let signature = signed.unwrap_or_else(|| {
         key.sign_prehash(digest)
             .expect("a 32-octet prehash always signs")
@@ -278,6 +279,21 @@ pub fn sign_digest(key: &SigningKey, digest: &[u8; 32]) -> EcdsaP256Signature {
     EcdsaP256Signature {
         r_sig: EccP256CurvePoint::XOnly(FixedOctetString::new(r.into())),
         s_sig: FixedOctetString::new(s.into()),
+    }
+}
+
+/// The secret factor that blinds the nonce's inversion: SHA-256 of a label,
+/// the key and the digest, modulo n (never zero). It changes no output.
+fn inversion_blind(d: &Scalar, digest: &[u8; 32]) -> Scalar {
+    let mut h = Sha256::new();
+    h.update(b"v2x-security ECDSA nonce inversion blind");
+    h.update(d.to_repr());
+    h.update(digest);
+    let b = <Scalar as Reduce<U256>>::reduce_bytes(&h.finalize());
+    if bool::from(b.is_zero()) {
+        Scalar::ONE
+    } else {
+        b
     }
 }
 
@@ -292,7 +308,9 @@ pub fn verify_digest(
     digest: &[u8; 32],
     signature: &EcdsaP256Signature,
 ) -> bool {
-    signature_point(key, digest, signature).is_some()
+    Affine::from_p256(key.as_affine())
+        .and_then(|q| check_signature(ecdsa::Key::Point(&q), digest, signature))
+        .is_some()
 }
 
 /// [`verify_digest`], giving the point R of a signature that verifies.
@@ -301,8 +319,10 @@ pub fn signature_point(
     digest: &[u8; 32],
     signature: &EcdsaP256Signature,
 ) -> Option<AffinePoint> {
-    let q = ProjectivePoint::from(*key.as_affine());
-    verify_digest_with(|k| q * k, digest, signature)
+    let q = Affine::from_p256(key.as_affine())?;
+    check_signature(ecdsa::Key::Point(&q), digest, signature)?
+        .to_affine()
+        .map(Affine::to_p256)
 }
 
 /// [`verify_digest`] with the key's [`KeyTable`] (a cached signer).
@@ -311,7 +331,7 @@ pub fn verify_digest_table(
     digest: &[u8; 32],
     signature: &EcdsaP256Signature,
 ) -> bool {
-    signature_point_table(table, digest, signature).is_some()
+    check_signature(ecdsa::Key::Table(table.comb()), digest, signature).is_some()
 }
 
 /// [`signature_point`] with the key's [`KeyTable`].
@@ -320,16 +340,19 @@ pub fn signature_point_table(
     digest: &[u8; 32],
     signature: &EcdsaP256Signature,
 ) -> Option<AffinePoint> {
-    verify_digest_with(|k| table.mul(k), digest, signature)
+    check_signature(ecdsa::Key::Table(table.comb()), digest, signature)?
+        .to_affine()
+        .map(Affine::to_p256)
 }
 
-/// ECDSA verification, `mul_key(k)` computing `k * Q`; `u1 * G` from the
-/// generator's table. The point R when the signature verifies.
-fn verify_digest_with(
-    mul_key: impl FnOnce(&Scalar) -> ProjectivePoint,
+/// ECDSA verification: the point R (Jacobian, not the identity) when the
+/// signature verifies. An x-only r is compared without an inversion; R is
+/// made affine only for an rSig that names the whole point.
+fn check_signature(
+    key: ecdsa::Key<'_>,
     digest: &[u8; 32],
     signature: &EcdsaP256Signature,
-) -> Option<AffinePoint> {
+) -> Option<Jacobian> {
     let x: &[u8; 32] = match &signature.r_sig {
         EccP256CurvePoint::XOnly(x)
         | EccP256CurvePoint::CompressedY0(x)
@@ -340,21 +363,26 @@ fn verify_digest_with(
     // x-only: r is the signature's r and must lie in [1, n-1] (SEC 1
     // 4.1.4), or r + n would verify as r. With R given, x is a coordinate
     // and is compared whole by `r_names`.
-    let r = match &signature.r_sig {
-        EccP256CurvePoint::XOnly(_) => canonical_scalar(x)?,
-        _ => <Scalar as Reduce<U256>>::reduce_bytes(&FieldBytes::from(*x)),
+    let x_only = matches!(signature.r_sig, EccP256CurvePoint::XOnly(_));
+    let r = if x_only {
+        canonical_scalar(x)?
+    } else {
+        <Scalar as Reduce<U256>>::reduce_bytes(&FieldBytes::from(*x))
     };
     let s: Scalar = Option::from(Scalar::from_repr(FieldBytes::from(*signature.s_sig)))?;
     if bool::from(r.is_zero()) || bool::from(s.is_zero()) {
         return None;
     }
-    let s_inv: Scalar = Option::from(s.invert()).expect("s is not zero");
     let e = <Scalar as Reduce<U256>>::reduce_bytes(&FieldBytes::from(*digest));
-    let point = (KeyTable::generator().mul(&(e * s_inv)) + mul_key(&(r * s_inv))).to_affine();
-    if bool::from(point.is_identity()) {
-        return None;
-    }
-    r_names(&signature.r_sig, &point).then_some(point)
+    let point = ecdsa::verify_point(key, &e, &r, &s)?;
+    let named = if x_only {
+        ecdsa::x_matches(&point, &r)
+    } else {
+        point
+            .to_affine()
+            .is_some_and(|a| r_names(&signature.r_sig, &a.to_p256()))
+    };
+    named.then_some(point)
 }
 
 /// Whether the rSig `r_sig` names the point `point` (not the identity): an

@@ -27,6 +27,7 @@
 pub mod canonical;
 pub mod cert;
 pub mod digest;
+mod ecc;
 pub mod guard;
 pub mod pki;
 pub mod sign;

@@ -1,35 +1,35 @@
 //! Fixed-base scalar multiplication for P-256 points that are used again
 //! and again: the generator, and the keys of cached signer certificates.
 //!
-//! A table holds `j * 16^i * P` for the 64 nibbles `i` of a scalar and
-//! `j` in 1..16, so `k * P` is at most 64 additions and no doublings (a
-//! variable-base multiplication needs 256 doublings besides). A key's
-//! table costs 960 additions to build, about what 4 verifications cost, so
-//! the verifier builds one only for a certificate that signs a second SPDU.
-//! Verification is of public data: the digit branches are not
-//! constant-time, and need not be.
+//! A table holds `j * 2^(w i) * P` (affine) for every window i of a
+//! scalar and j in 1..=2^(w-1); the scalar is recoded into signed digits
+//! of w bits, so `k * P` is at most one mixed addition per window and no
+//! doubling (a variable-base multiplication needs 256 doublings besides).
+//! A key's table has width 6 (43 windows, 1376 points, about 86 KiB),
+//! the generator's width 7 (37 windows, 2368 points, about 148 KiB, once
+//! per process). A key's table costs about 1400 additions and a batch
+//! normalization to build, about what 10 verifications without it cost,
+//! so the verifier builds one only for a certificate that signs a second
+//! SPDU. Verification is of public data: its digit branches are not
+//! constant-time, and need not be; signing reads the generator's table in
+//! constant time.
 
 use std::sync::OnceLock;
 
-use p256::elliptic_curve::PrimeField;
-use p256::{AffinePoint, ProjectivePoint, Scalar};
+use p256::{ProjectivePoint, Scalar};
 
-const WINDOWS: usize = 64;
-const DIGITS: usize = 15;
+use crate::ecc::mul::{scalar_limbs, Comb};
+use crate::ecc::point::Affine;
 
-/// `j * 16^i * P` for i in 0..64, j in 1..=15, affine (the generator,
-/// normalized once) or projective (keys: p256 0.13 has no batch inversion
-/// to normalize them cheaply, and a projective addition costs about the
-/// same as a mixed one).
+/// A key's table width (bits per signed digit).
+const KEY_WIDTH: usize = 6;
+/// The generator's table width.
+const GENERATOR_WIDTH: usize = 7;
+
+/// The signed-digit table of a point (see the module's documentation).
 #[derive(Clone)]
 pub struct KeyTable {
-    points: Points,
-}
-
-#[derive(Clone)]
-enum Points {
-    Affine(Vec<AffinePoint>),
-    Projective(Vec<ProjectivePoint>),
+    comb: Comb,
 }
 
 impl std::fmt::Debug for KeyTable {
@@ -38,61 +38,44 @@ impl std::fmt::Debug for KeyTable {
     }
 }
 
-fn multiples(point: &ProjectivePoint) -> Vec<ProjectivePoint> {
-    let mut projective = Vec::with_capacity(WINDOWS * DIGITS);
-    let mut base = *point;
-    for _ in 0..WINDOWS {
-        let mut acc = base;
-        for _ in 0..DIGITS {
-            projective.push(acc);
-            acc += base;
-        }
-        // acc = 16 * base
-        base = acc;
-    }
-    projective
-}
-
 impl KeyTable {
-    /// Octets a key's table occupies (about 90 KiB).
-    pub const SIZE: usize = WINDOWS * DIGITS * std::mem::size_of::<ProjectivePoint>();
+    /// Octets a key's table occupies (1376 affine points of 64 octets:
+    /// 88,064, about 86 KiB).
+    pub const SIZE: usize = Comb::size(KEY_WIDTH);
 
     /// The table of `point`.
+    ///
+    /// # Panics
+    ///
+    /// If `point` is the identity (no verification key is).
     pub fn new(point: &ProjectivePoint) -> Self {
+        let affine = Affine::from_p256(&point.to_affine()).expect("not the identity");
         KeyTable {
-            points: Points::Projective(multiples(point)),
+            comb: Comb::new(&affine, KEY_WIDTH),
         }
     }
 
-    /// The generator's table, built (and normalized) once per process.
+    /// The generator's table, built once per process.
     pub fn generator() -> &'static KeyTable {
         static G: OnceLock<KeyTable> = OnceLock::new();
         G.get_or_init(|| KeyTable {
-            points: Points::Affine(
-                multiples(&ProjectivePoint::GENERATOR)
-                    .iter()
-                    .map(|p| p.to_affine())
-                    .collect(),
+            comb: Comb::new(
+                &Affine::from_p256(&p256::AffinePoint::GENERATOR).expect("not the identity"),
+                GENERATOR_WIDTH,
             ),
         })
     }
 
-    /// `k * P`.
+    /// `k * P` (variable-time: for public scalars).
     pub fn mul(&self, k: &Scalar) -> ProjectivePoint {
-        let bytes = k.to_repr();
-        let mut acc = ProjectivePoint::IDENTITY;
-        for i in 0..WINDOWS {
-            let byte = bytes[31 - i / 2];
-            let digit = usize::from(if i % 2 == 0 { byte & 0x0F } else { byte >> 4 });
-            if digit != 0 {
-                let at = i * DIGITS + digit - 1;
-                match &self.points {
-                    Points::Affine(points) => acc += &points[at],
-                    Points::Projective(points) => acc += &points[at],
-                }
-            }
+        match self.comb.mul_vartime(&scalar_limbs(k)).to_affine() {
+            Some(a) => a.to_p256().into(),
+            None => ProjectivePoint::IDENTITY,
         }
-        acc
+    }
+
+    pub(crate) fn comb(&self) -> &Comb {
+        &self.comb
     }
 }
 
@@ -119,5 +102,6 @@ mod tests {
             table.mul(&-Scalar::ONE).to_affine(),
             (-ProjectivePoint::GENERATOR).to_affine()
         );
+        assert_eq!(KeyTable::SIZE, 88_064);
     }
 }
