@@ -27,14 +27,25 @@ pub(crate) fn invert_scalar_vartime(s: &Scalar) -> Option<Scalar> {
 
 /// The ECDSA signature (r, s) of the reduced digest `e` by the key `d`
 /// with the nonce `k`: R = k G from the generator's table, read in
-/// constant time, x(R) by a constant-time inversion, and k^-1 as
-/// `blind * (k * blind)^-1`, the variable-time inversion seeing only the
-/// product (uniform whatever k is, for a secret uniform `blind`). `None`
+/// constant time; the two inversions (1/Z for x(R), and k^-1) variable-time
+/// but blinded: `1/Z = blind / (Z blind)` mod p and
+/// `k^-1 = blind * (k * blind)^-1` mod n, the inversion seeing only a
+/// product that is uniform whatever Z or k is, for a secret uniform
+/// `blind` (in 1..n). `None`
 /// when r or s is zero, or in the table's doubling case (probability about
 /// 2^-250): the caller then signs another way, to the same result.
 pub(crate) fn sign(d: &Scalar, k: &Scalar, e: &Scalar, blind: &Scalar) -> Option<(Scalar, Scalar)> {
     let point = KeyTable::generator().comb().mul_ct(&scalar_limbs(k))?;
-    let x = point.to_affine()?.x.to_bytes();
+    if point.is_identity() {
+        return None;
+    }
+    // 1/Z = b / (Z b): the variable-time inversion sees only Z b.
+    let b = Fe::from_limbs(scalar_limbs(blind));
+    let zb_inv = invert_vartime(&point.z.mul(&b).to_limbs(), &P)?;
+    let x = point
+        .to_affine_with(&Fe::from_limbs(zb_inv).mul(&b))
+        .x
+        .to_bytes();
     let r = <Scalar as Reduce<U256>>::reduce_bytes(&FieldBytes::from(x));
     let k_inv = invert_scalar_vartime(&(*k * blind))? * blind;
     let s = k_inv * (*e + r * d);

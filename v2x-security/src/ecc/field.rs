@@ -64,26 +64,34 @@ fn sub_p(w: [u64; 4], w4: u64) -> [u64; 4] {
     ]
 }
 
+/// `a + b * (2^32 - 1) + b = a + b * 2^32` (the limb p[1] = 2^32 - 1 and
+/// the carry b of the limb p[0] = 2^64 - 1 together), as (low, high).
+#[inline(always)]
+const fn shl32_add(a: u64, b: u64) -> (u64, u64) {
+    let t = (a as u128) + ((b as u128) << 32);
+    (t as u64, (t >> 64) as u64)
+}
+
 /// Montgomery reduction of a 512-bit product: `t / 2^256 mod p`.
 #[inline(always)]
 fn reduce(t: [u64; 8]) -> [u64; 4] {
     let [r0, r1, r2, r3, r4, r5, r6, r7] = t;
-    let (r1, c) = mac(r1, r0, P[1], r0);
+    let (r1, c) = shl32_add(r1, r0);
     let (r2, c) = adc(r2, 0, c);
     let (r3, c) = mac(r3, r0, P[3], c);
     let (r4, c2) = adc(r4, 0, c);
 
-    let (r2, c) = mac(r2, r1, P[1], r1);
+    let (r2, c) = shl32_add(r2, r1);
     let (r3, c) = adc(r3, 0, c);
     let (r4, c) = mac(r4, r1, P[3], c);
     let (r5, c2) = adc(r5, c2, c);
 
-    let (r3, c) = mac(r3, r2, P[1], r2);
+    let (r3, c) = shl32_add(r3, r2);
     let (r4, c) = adc(r4, 0, c);
     let (r5, c) = mac(r5, r2, P[3], c);
     let (r6, c2) = adc(r6, c2, c);
 
-    let (r4, c) = mac(r4, r3, P[1], r3);
+    let (r4, c) = shl32_add(r4, r3);
     let (r5, c) = adc(r5, 0, c);
     let (r6, c) = mac(r6, r3, P[3], c);
     let (r7, r8) = adc(r7, c2, c);
