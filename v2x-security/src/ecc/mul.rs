@@ -124,23 +124,17 @@ impl Comb {
         let mut bad = 0u64;
         for (i, &d) in digits.iter().enumerate().take(windows(self.w)) {
             // Sign mask (all ones when negative) and |d|.
-            let neg = (((d as u32) >> 31) as u64).wrapping_neg();
+            // Masks kept opaque to the optimizer (no branch on the digit).
+            let neg = std::hint::black_box((((d as u32) >> 31) as u64).wrapping_neg());
             let abs = ((d ^ (d >> 31)) - (d >> 31)) as u64;
-            let mut t = [0u64; 8];
-            for (j, p) in self.points[i * half..(i + 1) * half].iter().enumerate() {
-                let eq = ((abs ^ (j as u64 + 1)).wrapping_sub(1) >> 63).wrapping_neg();
-                for l in 0..4 {
-                    t[l] |= p.x.0[l] & eq;
-                    t[l + 4] |= p.y.0[l] & eq;
-                }
-            }
+            let t = select_ct(&self.points[i * half..(i + 1) * half], abs);
             let x = Fe([t[0], t[1], t[2], t[3]]);
             let y = Fe([t[4], t[5], t[6], t[7]]);
             let q = Affine {
                 x,
                 y: Fe::select(neg, &y.neg(), &y),
             };
-            let zero = ((abs.wrapping_sub(1)) >> 63).wrapping_neg();
+            let zero = std::hint::black_box((abs.wrapping_sub(1) >> 63).wrapping_neg());
             let (sum, doubling) = acc.add_mixed_ct(&q, zero);
             acc = sum;
             bad |= doubling;
@@ -152,6 +146,25 @@ impl Comb {
     pub(crate) const fn size(w: usize) -> usize {
         Comb::len(w) * std::mem::size_of::<Affine>()
     }
+}
+
+/// The limbs (x then y) of `window[abs - 1]`, zeros for `abs` = 0, reading
+/// every entry: no branch or index depends on `abs`.
+#[inline(never)]
+fn select_ct(window: &[Affine], abs: u64) -> [u64; 8] {
+    let mut t = [0u64; 8];
+    for (j, p) in window.iter().enumerate() {
+        // Hidden from the optimizer, which would otherwise turn the masks
+        // back into a branch that loads only the selected entry.
+        let eq =
+            std::hint::black_box(((abs ^ (j as u64 + 1)).wrapping_sub(1) >> 63).wrapping_neg());
+        let (x, y) = (&p.x.0, &p.y.0);
+        let e = [x[0], x[1], x[2], x[3], y[0], y[1], y[2], y[3]];
+        for (acc, limb) in t.iter_mut().zip(e) {
+            *acc |= limb & eq;
+        }
+    }
+    t
 }
 
 /// `k * q` for public k and a point without a table: width-5 wNAF, with

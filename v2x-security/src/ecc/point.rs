@@ -145,7 +145,7 @@ impl Jacobian {
     /// identity (Z3 = 0) by the formula itself.
     #[inline(always)]
     pub(crate) fn add_mixed_ct(&self, q: &Affine, q_identity: u64) -> (Jacobian, u64) {
-        let self_identity = self.z.zero_mask();
+        let self_identity = std::hint::black_box(self.z.zero_mask());
         let (sum, h, r) = self.add_mixed_raw(q);
         let doubling = h.zero_mask() & r.zero_mask() & !self_identity & !q_identity;
         let lifted = Jacobian::from_affine(q);
