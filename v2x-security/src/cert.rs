@@ -263,8 +263,8 @@ pub(crate) const ORDER: [u8; 32] = [
 pub fn sign_digest(key: &SigningKey, digest: &[u8; 32]) -> EcdsaP256Signature {
     let d = key.as_nonzero_scalar();
     let z = FieldBytes::from(*digest);
-    let k = rfc6979::generate_k::<Sha256, _>(&d.to_repr(), &FieldBytes::from(ORDER), &z, &[]);
-    let k: Option<Scalar> = Scalar::from_repr(k).into();
+    let k = crate::ecc::nonce::generate_k(&d.to_repr().into(), &ORDER, digest);
+    let k: Option<Scalar> = Scalar::from_repr(k.into()).into();
     let e = <Scalar as Reduce<U256>>::reduce_bytes(&z);
     let signed = k
         .and_then(|k| ecdsa::sign(d, &k, &e, &inversion_blind(d, digest)))

@@ -7,6 +7,7 @@ pub(crate) mod ecdsa;
 pub(crate) mod field;
 pub(crate) mod inv;
 pub(crate) mod mul;
+pub(crate) mod nonce;
 pub(crate) mod point;
 
 #[cfg(test)]
@@ -42,8 +43,27 @@ mod timing {
             0xFFFF_0000_1111_2222,
             0x7FFF_FFFF_0000_0001,
         ];
-        t("invert_vartime mod n", 2_000, || {
-            black_box(inv::invert_vartime(black_box(&k), &ecdsa::N));
+        // 64 different values in turn (the branches are then not all
+        // predicted).
+        let values: Vec<[u64; 4]> = (0..64u64)
+            .map(|i| mul::scalar_limbs(&Scalar::from(i + 2).invert().unwrap()))
+            .collect();
+        let mut i = 0;
+        t("invert_vartime mod n (64 values)", 2_000, || {
+            i += 1;
+            black_box(inv::invert_vartime(black_box(&values[i % 64]), &ecdsa::N));
+        });
+        use p256::elliptic_curve::ops::Invert;
+        let scalars: Vec<Scalar> = (0..64u64)
+            .map(|i| Scalar::from(i + 2).invert().unwrap())
+            .collect();
+        t("p256 Scalar::invert_vartime (64 values)", 2_000, || {
+            i += 1;
+            black_box(black_box(&scalars[i % 64]).invert_vartime());
+        });
+        t("p256 Scalar::invert (64 values)", 2_000, || {
+            i += 1;
+            black_box(black_box(&scalars[i % 64]).invert());
         });
         let g = crate::table::KeyTable::generator().comb();
         let q = point::Affine::from_p256(
@@ -88,6 +108,13 @@ mod timing {
                 &order,
                 black_box(&digest.into()),
                 &[],
+            ));
+        });
+        t("nonce::generate_k", 2_000, || {
+            black_box(nonce::generate_k(
+                &[7u8; 32],
+                &crate::cert::ORDER,
+                black_box(&digest),
             ));
         });
         let sig = crate::cert::sign_digest(&key, &digest);
