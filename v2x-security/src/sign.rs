@@ -86,6 +86,8 @@ impl SignerPolicy {
 pub struct Signer {
     credential: Credential,
     certificate_hash: [u8; 32],
+    /// HashedId8 of the certificate (a digest signer's SignerIdentifier).
+    id: Id8,
     policy: SignerPolicy,
 }
 
@@ -99,6 +101,7 @@ impl Signer {
     pub fn with_policy(credential: Credential, policy: SignerPolicy) -> Self {
         let certificate_hash = sha256(&credential.certificate_coer);
         Signer {
+            id: credential.id(),
             credential,
             certificate_hash,
             policy,
@@ -107,7 +110,7 @@ impl Signer {
 
     /// The signer certificate's HashedId8.
     pub fn id(&self) -> Id8 {
-        self.credential.id()
+        self.id
     }
 
     /// The credential.
