@@ -44,6 +44,5 @@ awk -v s="$sign" -v h="$hit" -v m="$miss" -v os="$ossl_sign" -v ov="$ossl_verify
   printf "| %-34s | %9.0f | %10.0f | %5.2f |\n", "sign", s, os, s / os
   printf "| %-34s | %9.0f | %10.0f | %5.2f |\n", "verify, certificate cached", h, ov, h / ov
   printf "| %-34s | %9.0f | %10.0f | %5.2f |\n", "verify, certificate not cached", m, ov / 2, m / (ov / 2)
-  goal = "verify within 2x of OpenSSL (ratio >= 0.5):"
-  printf "%s cached %s, not cached %s\n", goal, (h / ov >= 0.5 ? "yes" : "no"), (m / (ov / 2) >= 0.5 ? "yes" : "no")
+  printf "goals (issue 29): sign ratio >= 1.0 %s, cached verify >= 1.5 %s, not cached >= 0.8 %s\n", (s / os >= 1.0 ? "yes" : "no"), (h / ov >= 1.5 ? "yes" : "no"), (m / (ov / 2) >= 0.8 ? "yes" : "no")
 }'
