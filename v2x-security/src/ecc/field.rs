@@ -145,30 +145,32 @@ impl Fe {
         Fe::ZERO.sub(self)
     }
 
+    /// Interleaved (CIOS) Montgomery multiplication: one row of products,
+    /// then one reduction step (p' = 1: the multiplier is the low limb).
+    /// A few per cent faster here than the product followed by
+    /// [`reduce`] (which squaring keeps).
     #[inline(always)]
     pub(crate) fn mul(&self, b: &Fe) -> Fe {
         let a = &self.0;
         let b = &b.0;
-        let (w0, c) = mac(0, a[0], b[0], 0);
-        let (w1, c) = mac(0, a[0], b[1], c);
-        let (w2, c) = mac(0, a[0], b[2], c);
-        let (w3, w4) = mac(0, a[0], b[3], c);
-
-        let (w1, c) = mac(w1, a[1], b[0], 0);
-        let (w2, c) = mac(w2, a[1], b[1], c);
-        let (w3, c) = mac(w3, a[1], b[2], c);
-        let (w4, w5) = mac(w4, a[1], b[3], c);
-
-        let (w2, c) = mac(w2, a[2], b[0], 0);
-        let (w3, c) = mac(w3, a[2], b[1], c);
-        let (w4, c) = mac(w4, a[2], b[2], c);
-        let (w5, w6) = mac(w5, a[2], b[3], c);
-
-        let (w3, c) = mac(w3, a[3], b[0], 0);
-        let (w4, c) = mac(w4, a[3], b[1], c);
-        let (w5, c) = mac(w5, a[3], b[2], c);
-        let (w6, w7) = mac(w6, a[3], b[3], c);
-        Fe(reduce([w0, w1, w2, w3, w4, w5, w6, w7]))
+        let mut t = [0u64; 6];
+        for i in 0..4 {
+            // t += a_i * b
+            let (t0, c) = mac(t[0], a[i], b[0], 0);
+            let (t1, c) = mac(t[1], a[i], b[1], c);
+            let (t2, c) = mac(t[2], a[i], b[2], c);
+            let (t3, c) = mac(t[3], a[i], b[3], c);
+            let (t4, t5) = adc(t[4], c, 0);
+            // t = (t + t0 * p) / 2^64
+            let m = t0;
+            let (r0, c) = shl32_add(t1, m);
+            let (r1, c) = adc(t2, 0, c);
+            let (r2, c) = mac(t3, m, P[3], c);
+            let (r3, c) = adc(t4, 0, c);
+            let (r4, _) = adc(t5, 0, c);
+            t = [r0, r1, r2, r3, r4, 0];
+        }
+        Fe(sub_p([t[0], t[1], t[2], t[3]], t[4]))
     }
 
     #[inline(always)]
