@@ -641,4 +641,112 @@ mod tests {
         below[31] -= 1;
         assert!(canonical_scalar(&below).is_some(), "n - 1 is a scalar");
     }
+
+    #[test]
+    fn signatures_stay_p256s_for_many_keys_and_digests() {
+        for seed in 0..200u16 {
+            let key = SigningKey::from_bytes(&sha256(&seed.to_be_bytes()).into()).unwrap();
+            let digest = sha256(&[seed.to_le_bytes()[0], seed.to_le_bytes()[1], 2]);
+            let expected: EcdsaSignature = key.sign_prehash(&digest).unwrap();
+            let ours = sign_digest(&key, &digest);
+            let EccP256CurvePoint::XOnly(r) = &ours.r_sig else {
+                panic!("x-only r")
+            };
+            let (er, es) = expected.split_bytes();
+            assert_eq!(r[..], er[..], "seed {seed}");
+            assert_eq!(ours.s_sig[..], es[..], "seed {seed}");
+        }
+    }
+
+    #[test]
+    fn verification_refuses_what_it_must_with_and_without_a_table() {
+        use p256::elliptic_curve::point::AffineCoordinates;
+        use rasn_its::ieee1609dot2::base_types::EccP256CurvePointUncompressedP256;
+        let key = SigningKey::from_bytes(&sha256(&[42]).into()).unwrap();
+        let vk = key.verifying_key();
+        let table = KeyTable::new(&(*vk.as_affine()).into());
+        let digest = sha256(b"refusals");
+        let good = sign_digest(&key, &digest);
+        let checks = |sig: &EcdsaP256Signature, digest: &[u8; 32]| {
+            let plain = verify_digest(vk, digest, sig);
+            assert_eq!(plain, verify_digest_table(&table, digest, sig));
+            assert_eq!(plain, signature_point(vk, digest, sig).is_some());
+            assert_eq!(plain, signature_point_table(&table, digest, sig).is_some());
+            plain
+        };
+        assert!(checks(&good, &digest));
+        assert!(!checks(&good, &sha256(b"another digest")));
+        let EccP256CurvePoint::XOnly(r) = &good.r_sig else {
+            panic!("x-only r")
+        };
+        let with = |r_sig: EccP256CurvePoint, s: [u8; 32]| EcdsaP256Signature {
+            r_sig,
+            s_sig: FixedOctetString::new(s),
+        };
+        let x_only = |x: [u8; 32]| EccP256CurvePoint::XOnly(FixedOctetString::new(x));
+        let mut n_plus_1 = ORDER;
+        n_plus_1[31] += 1;
+        // s out of range: 0, n, n + 1, all ones; r zero.
+        for s in [[0u8; 32], ORDER, n_plus_1, [0xFF; 32]] {
+            assert!(!checks(&with(x_only(**r), s), &digest));
+        }
+        assert!(!checks(&with(x_only([0; 32]), *good.s_sig), &digest));
+        // r + n when x(R) >= n: with the key Q = R (a point whose x lies in
+        // n..p), the digest 0 and s = r = x - n, u1 = 0 and u2 = 1, so
+        // R' = Q: (x - n, x - n) verifies, and the forgery r = x must not.
+        let (q, x) = (0u8..64)
+            .find_map(|delta| {
+                let mut x = ORDER;
+                x[31] += 1 + delta;
+                let mut sec1 = vec![0x02];
+                sec1.extend_from_slice(&x);
+                VerifyingKey::from_sec1_bytes(&sec1).ok().map(|q| (q, x))
+            })
+            .expect("a point with n < x < p");
+        let q_table = KeyTable::new(&(*q.as_affine()).into());
+        let mut r_small = [0u8; 32];
+        r_small[31] = x[31] - ORDER[31];
+        let zero = [0u8; 32];
+        let honest = with(x_only(r_small), r_small);
+        assert!(verify_digest(&q, &zero, &honest));
+        assert!(verify_digest_table(&q_table, &zero, &honest));
+        let forged = with(x_only(x), r_small);
+        assert!(!verify_digest(&q, &zero, &forged));
+        assert!(!verify_digest_table(&q_table, &zero, &forged));
+        // The whole point R: the right compressed y verifies, the other
+        // one does not; an uncompressed R with a wrong y does not.
+        let point = signature_point(vk, &digest, &good).unwrap();
+        let x: [u8; 32] = point.x().into();
+        let (right, wrong) = if bool::from(point.y_is_odd()) {
+            (
+                EccP256CurvePoint::CompressedY1(FixedOctetString::new(x)),
+                EccP256CurvePoint::CompressedY0(FixedOctetString::new(x)),
+            )
+        } else {
+            (
+                EccP256CurvePoint::CompressedY0(FixedOctetString::new(x)),
+                EccP256CurvePoint::CompressedY1(FixedOctetString::new(x)),
+            )
+        };
+        assert!(checks(&with(right, *good.s_sig), &digest));
+        assert!(!checks(&with(wrong, *good.s_sig), &digest));
+        let encoded = point.to_encoded_point(false);
+        let y: [u8; 32] = encoded.y().unwrap()[..].try_into().unwrap();
+        let uncompressed = |y: [u8; 32]| {
+            EccP256CurvePoint::Uncompressed(EccP256CurvePointUncompressedP256 {
+                x: FixedOctetString::new(x),
+                y: FixedOctetString::new(y),
+            })
+        };
+        assert!(checks(&with(uncompressed(y), *good.s_sig), &digest));
+        let mut y_flipped = y;
+        y_flipped[31] ^= 1;
+        assert!(!checks(
+            &with(uncompressed(y_flipped), *good.s_sig),
+            &digest
+        ));
+        // The signature of another key.
+        let other = SigningKey::from_bytes(&sha256(&[43]).into()).unwrap();
+        assert!(!checks(&sign_digest(&other, &digest), &digest));
+    }
 }
