@@ -8,9 +8,10 @@
 //! A key's table has width 6 (43 windows, 1376 points, about 86 KiB),
 //! the generator's width 7 (37 windows, 2368 points, about 148 KiB, once
 //! per process). A key's table costs about 1400 additions and a batch
-//! normalization to build, about what 10 verifications without it cost,
-//! so the verifier builds one only for a certificate that signs a second
-//! SPDU. Verification is of public data: its digit branches are not
+//! normalization to build (0.7 ms in the ignored timing test of
+//! `ecc`, about what 8 verifications without a table cost, each of which
+//! it makes about 60 µs cheaper), so the verifier builds one only for a
+//! certificate that signs a second SPDU. Verification is of public data: its digit branches are not
 //! constant-time, and need not be; signing reads the generator's table in
 //! constant time.
 

@@ -63,7 +63,7 @@ pub const CHAIN_SIGNATURE_INVALID: &str = "issuer signature does not verify";
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct VerifierConfig {
     /// End-entity certificates kept (oldest evicted first). Each costs
-    /// about [`KeyTable::SIZE`] (90 KiB) for its key's table, once it
+    /// about [`KeyTable::SIZE`] (86 KiB) for its key's table, once it
     /// has signed a second SPDU.
     pub max_certificates: usize,
     /// Oldest generationTime accepted, before `now`.
