@@ -53,6 +53,10 @@ mod timing {
             i += 1;
             black_box(inv::invert_vartime(black_box(&values[i % 64]), &ecdsa::N));
         });
+        t("invert_stein mod n (64 values)", 2_000, || {
+            i += 1;
+            black_box(inv::invert_stein(black_box(&values[i % 64]), &ecdsa::N));
+        });
         use p256::elliptic_curve::ops::Invert;
         let scalars: Vec<Scalar> = (0..64u64)
             .map(|i| Scalar::from(i + 2).invert().unwrap())
