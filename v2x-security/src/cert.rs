@@ -321,7 +321,7 @@ pub fn signature_point(
 ) -> Option<AffinePoint> {
     let q = Affine::from_p256(key.as_affine())?;
     check_signature(ecdsa::Key::Point(&q), digest, signature)?
-        .to_affine()
+        .to_affine_vartime()
         .map(Affine::to_p256)
 }
 
@@ -341,7 +341,7 @@ pub fn signature_point_table(
     signature: &EcdsaP256Signature,
 ) -> Option<AffinePoint> {
     check_signature(ecdsa::Key::Table(table.comb()), digest, signature)?
-        .to_affine()
+        .to_affine_vartime()
         .map(Affine::to_p256)
 }
 
@@ -379,7 +379,7 @@ fn check_signature(
         ecdsa::x_matches(&point, &r)
     } else {
         point
-            .to_affine()
+            .to_affine_vartime()
             .is_some_and(|a| r_names(&signature.r_sig, &a.to_p256()))
     };
     named.then_some(point)

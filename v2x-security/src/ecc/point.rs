@@ -1,6 +1,6 @@
 //! P-256 points (y^2 = x^3 - 3x + b) in affine and Jacobian coordinates
 //! (x = X/Z^2, y = Y/Z^3; Z = 0 is the identity), with the a = -3 doubling
-//! (dbl-2001-b, 3M + 5S), the mixed addition (madd-2007-bl, 7M + 4S) and
+//! (dbl-2001-b, with Z3 = 2YZ: 4M + 4S), the mixed addition (madd-2007-bl, 7M + 4S) and
 //! the general addition (add-2007-bl, 11M + 5S) of the Explicit-Formulas
 //! Database. These formulas are not complete: the callers handle the
 //! identity and the doubling case, by branches for public values
@@ -83,7 +83,8 @@ impl Jacobian {
         let alpha = t.double().add(&t);
         let beta4 = beta.double().double();
         let x3 = alpha.square().sub(&beta4.double());
-        let z3 = self.y.add(&self.z).square().sub(&gamma).sub(&delta);
+        // Z3 = 2 Y Z (one multiplication instead of (Y + Z)^2 - gamma - delta).
+        let z3 = self.y.mul(&self.z).double();
         let gamma2_8 = gamma.square().double().double().double();
         let y3 = alpha.mul(&beta4.sub(&x3)).sub(&gamma2_8);
         Jacobian {
@@ -217,6 +218,13 @@ impl Jacobian {
         Some(self.to_affine_with(&self.z.invert()))
     }
 
+    /// The affine point of a public point, `None` for the identity (a
+    /// variable-time inversion).
+    pub(crate) fn to_affine_vartime(&self) -> Option<Affine> {
+        let z_inv = super::inv::invert_vartime(&self.z.to_limbs(), &super::field::P)?;
+        Some(self.to_affine_with(&Fe::from_limbs(z_inv)))
+    }
+
     /// The affine point given `z_inv = 1/Z`.
     pub(crate) fn to_affine_with(&self, z_inv: &Fe) -> Affine {
         let z2 = z_inv.square();
@@ -277,6 +285,10 @@ mod tests {
             assert_eq!(affine(&a.double()), Some(p(2 * k).to_affine()));
             assert_eq!(affine(&a3), Some(p(3 * k).to_affine()));
             assert_eq!(affine(&a3.double()), Some(p(6 * k).to_affine()));
+            assert_eq!(
+                a3.to_affine_vartime().map(Affine::to_p256),
+                Some(p(3 * k).to_affine())
+            );
             for m in [1u64, 5, 3 * k] {
                 let want = Some(p(3 * k + m).to_affine());
                 let q = ours(m);
@@ -304,6 +316,7 @@ mod tests {
             assert_eq!(affine(&a3.add_vartime(&a3)), Some(p(6 * k).to_affine()));
             assert_eq!(affine(&a3.add_vartime(&a3.neg())), None);
             assert_eq!(affine(&Jacobian::IDENTITY.double()), None);
+            assert!(Jacobian::IDENTITY.to_affine_vartime().is_none());
         }
         let js: Vec<Jacobian> = (1..20u64)
             .map(|k| Jacobian::from_affine(&ours(k)).double())
