@@ -154,12 +154,12 @@ impl Fe {
         let a = &self.0;
         let b = &b.0;
         let mut t = [0u64; 6];
-        for i in 0..4 {
+        for &ai in a {
             // t += a_i * b
-            let (t0, c) = mac(t[0], a[i], b[0], 0);
-            let (t1, c) = mac(t[1], a[i], b[1], c);
-            let (t2, c) = mac(t[2], a[i], b[2], c);
-            let (t3, c) = mac(t[3], a[i], b[3], c);
+            let (t0, c) = mac(t[0], ai, b[0], 0);
+            let (t1, c) = mac(t[1], ai, b[1], c);
+            let (t2, c) = mac(t[2], ai, b[2], c);
+            let (t3, c) = mac(t[3], ai, b[3], c);
             let (t4, t5) = adc(t[4], c, 0);
             // t = (t + t0 * p) / 2^64
             let m = t0;

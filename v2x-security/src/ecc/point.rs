@@ -211,7 +211,7 @@ impl Jacobian {
 
     /// The affine point, `None` for the identity (a constant-time
     /// inversion).
-    pub(crate) fn to_affine(&self) -> Option<Affine> {
+    pub(crate) fn to_affine(self) -> Option<Affine> {
         if self.is_identity() {
             return None;
         }
@@ -220,13 +220,13 @@ impl Jacobian {
 
     /// The affine point of a public point, `None` for the identity (a
     /// variable-time inversion).
-    pub(crate) fn to_affine_vartime(&self) -> Option<Affine> {
+    pub(crate) fn to_affine_vartime(self) -> Option<Affine> {
         let z_inv = super::inv::invert_vartime(&self.z.to_limbs(), &super::field::P)?;
         Some(self.to_affine_with(&Fe::from_limbs(z_inv)))
     }
 
     /// The affine point given `z_inv = 1/Z`.
-    pub(crate) fn to_affine_with(&self, z_inv: &Fe) -> Affine {
+    pub(crate) fn to_affine_with(self, z_inv: &Fe) -> Affine {
         let z2 = z_inv.square();
         Affine {
             x: self.x.mul(&z2),
