@@ -7,7 +7,7 @@
 //! per window (the negation of a table point is free) and no doubling.
 
 use super::field::{limbs_from_be, Fe};
-use super::point::{normalize_batch, Affine, Jacobian};
+use super::point::{normalize_batch, normalize_batch_vartime, Affine, Jacobian};
 use p256::elliptic_curve::PrimeField;
 use p256::Scalar;
 
@@ -167,45 +167,51 @@ fn select_ct(window: &[Affine], abs: u64) -> [u64; 8] {
     t
 }
 
+/// wNAF width for a point without a table.
+const WNAF_WIDTH: u32 = 5;
+
 /// `k * q` for public k and a point without a table: width-5 wNAF, with
-/// the odd multiples q, 3q, ..., 15q (Jacobian).
+/// the odd multiples q, 3q, ..., 15q made affine by one (variable-time)
+/// inversion, so that each digit costs a mixed addition.
 pub(crate) fn mul_wnaf_vartime(q: &Affine, k: &[u64; 4]) -> Jacobian {
-    let naf = wnaf5(k);
+    let naf = wnaf(k, WNAF_WIDTH);
+    let Some(top) = naf.iter().rposition(|&d| d != 0) else {
+        return Jacobian::IDENTITY;
+    };
+    let count = 1usize << (WNAF_WIDTH - 2);
     let q1 = Jacobian::from_affine(q);
     let q2 = q1.double();
-    let mut odd = [q1; 8];
-    for i in 1..8 {
-        odd[i] = odd[i - 1].add_vartime(&q2);
+    let mut odd_j = Vec::with_capacity(count);
+    odd_j.push(q1);
+    for i in 1..count {
+        odd_j.push(odd_j[i - 1].add_vartime(&q2));
     }
+    let odd = normalize_batch_vartime(&odd_j);
     let mut acc = Jacobian::IDENTITY;
-    let top = naf.iter().rposition(|&d| d != 0);
-    let Some(top) = top else {
-        return acc;
-    };
     for i in (0..=top).rev() {
         acc = acc.double();
         let d = naf[i];
         if d > 0 {
-            acc = acc.add_vartime(&odd[(d >> 1) as usize]);
+            acc = acc.add_mixed_vartime(&odd[(d >> 1) as usize]);
         } else if d < 0 {
-            acc = acc.add_vartime(&odd[((-d) >> 1) as usize].neg());
+            acc = acc.add_mixed_vartime(&odd[((-d) >> 1) as usize].neg());
         }
     }
     acc
 }
 
-/// Width-5 NAF digits of k (odd digits in -15..=15, any two nonzero at
-/// least 5 apart), least significant first.
-fn wnaf5(k: &[u64; 4]) -> [i8; 257] {
+/// Width-w NAF digits of k (odd digits in -(2^(w-1) - 1)..=2^(w-1) - 1,
+/// any two nonzero at least w apart), least significant first; w in 2..=7.
+fn wnaf(k: &[u64; 4], w: u32) -> [i8; 257] {
     let mut naf = [0i8; 257];
     // k as 5 limbs, so that adding back a negative digit cannot overflow.
     let mut v = [k[0], k[1], k[2], k[3], 0u64];
     let mut i = 0;
     while v != [0; 5] {
         if v[0] & 1 == 1 {
-            let mut d = (v[0] & 31) as i32;
-            if d > 16 {
-                d -= 32;
+            let mut d = (v[0] & ((1 << w) - 1)) as i32;
+            if d > 1 << (w - 1) {
+                d -= 1 << w;
             }
             naf[i] = d as i8;
             // v -= d

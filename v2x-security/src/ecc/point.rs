@@ -190,7 +190,7 @@ impl Jacobian {
         }
     }
 
-    #[inline(always)]
+    #[cfg(test)]
     pub(crate) fn neg(&self) -> Jacobian {
         Jacobian {
             x: self.x,
@@ -238,6 +238,18 @@ impl Jacobian {
 /// The affine forms of `points` (none the identity), with one inversion
 /// (Montgomery's trick).
 pub(crate) fn normalize_batch(points: &[Jacobian]) -> Vec<Affine> {
+    normalize_batch_with(points, |z| z.invert())
+}
+
+/// [`normalize_batch`] of public points, by the variable-time inversion.
+pub(crate) fn normalize_batch_vartime(points: &[Jacobian]) -> Vec<Affine> {
+    normalize_batch_with(points, |z| {
+        let inv = super::inv::invert_vartime(&z.to_limbs(), &super::field::P);
+        Fe::from_limbs(inv.expect("no point is the identity"))
+    })
+}
+
+fn normalize_batch_with(points: &[Jacobian], invert: impl Fn(&Fe) -> Fe) -> Vec<Affine> {
     let mut prefix = Vec::with_capacity(points.len());
     let mut acc = Fe::ONE;
     for p in points {
@@ -245,7 +257,7 @@ pub(crate) fn normalize_batch(points: &[Jacobian]) -> Vec<Affine> {
         prefix.push(acc);
         acc = acc.mul(&p.z);
     }
-    let mut inv = acc.invert();
+    let mut inv = invert(&acc);
     let mut out = vec![Affine::default(); points.len()];
     for (i, p) in points.iter().enumerate().rev() {
         // inv = 1 / (z_0 ... z_i); prefix[i] = z_0 ... z_{i-1}.
@@ -324,6 +336,7 @@ mod tests {
         for (i, a) in normalize_batch(&js).iter().enumerate() {
             assert_eq!(a.to_p256(), p(2 * (i as u64 + 1)).to_affine());
         }
+        assert_eq!(normalize_batch_vartime(&js), normalize_batch(&js));
         assert!(bool::from(ProjectivePoint::IDENTITY.is_identity()));
         assert!(Affine::from_p256(&p256::AffinePoint::IDENTITY).is_none());
     }
