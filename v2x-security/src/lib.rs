@@ -19,6 +19,10 @@
 //! - [`spdu`]: the signed-SPDU profile this crate reads, and guarded decode /
 //!   encode of any `Ieee1609Dot2Data`; [`guard`]: the check that keeps
 //!   rasn's SEQUENCE OF pre-allocation away from untrusted counts.
+//! - [`table`]: the fixed-base tables of the generator and of cached
+//!   signers' keys, on the crate's own P-256 arithmetic (field, Jacobian
+//!   points, signed-digit tables, wNAF, variable-time inversion; safe Rust,
+//!   p256 as the tests' reference), which signing and verification use.
 //!
 //! Emulated, not implemented: implicit certificates (ECQV), encryption,
 //! CRLs and revocation, P2PCD, geographic validity, SSP checks, brainpool
