@@ -8,7 +8,7 @@ use p256::elliptic_curve::ops::Reduce;
 use p256::elliptic_curve::point::AffineCoordinates;
 use p256::elliptic_curve::sec1::ToEncodedPoint;
 use p256::elliptic_curve::{Field, PrimeField};
-use p256::{AffinePoint, FieldBytes, ProjectivePoint, Scalar};
+use p256::{AffinePoint, FieldBytes, Scalar};
 use rasn::types::{FixedOctetString, Integer};
 use rasn_its::ieee1609dot2::base_types::{
     CrlSeries, Duration, EccP256CurvePoint, EcdsaP256Signature, HashAlgorithm, HashedId3,
@@ -22,6 +22,8 @@ use rasn_its::ieee1609dot2::{
 };
 use sha2::{Digest, Sha256};
 
+use crate::ecc::ecdsa;
+use crate::ecc::point::{Affine, Jacobian};
 use crate::guard::{check_certificate, sec1_point, ParseError};
 use crate::table::KeyTable;
 use crate::time::duration_us;
@@ -249,27 +251,26 @@ pub fn signing_digest(data: &[u8], signer_hash: &[u8; 32]) -> [u8; 32] {
 }
 
 /// The order n of P-256, big-endian.
-const ORDER: [u8; 32] = [
+pub(crate) const ORDER: [u8; 32] = [
     0xFF, 0xFF, 0xFF, 0xFF, 0x00, 0x00, 0x00, 0x00, 0xFF, 0xFF, 0xFF, 0xFF, 0xFF, 0xFF, 0xFF, 0xFF,
     0xBC, 0xE6, 0xFA, 0xAD, 0xA7, 0x17, 0x9E, 0x84, 0xF3, 0xB9, 0xCA, 0xC2, 0xFC, 0x63, 0x25, 0x51,
 ];
 
 /// Signs a 5.3.1.2.2 digest in 1609.2 form (x-only r): ECDSA with the
-/// RFC 6979 nonce (HMAC-SHA-256), as p256's `sign_prehash` computes it,
-/// but with k*G from the generator's table.
+/// RFC 6979 nonce (HMAC-SHA-256), as p256's `sign_prehash` computes it
+/// (the same octets), but with k*G from the generator's table, read in
+/// constant time, and k^-1 by a blinded variable-time inversion.
 pub fn sign_digest(key: &SigningKey, digest: &[u8; 32]) -> EcdsaP256Signature {
     let d = key.as_nonzero_scalar();
     let z = FieldBytes::from(*digest);
-    let k = rfc6979::generate_k::<Sha256, _>(&d.to_repr(), &FieldBytes::from(ORDER), &z, &[]);
-    let k: Option<Scalar> = Scalar::from_repr(k).into();
-    let signed = k.and_then(|k| {
-        let k_inv: Option<Scalar> = k.invert().into();
-        let point = KeyTable::generator().mul(&k).to_affine();
-        let r = <Scalar as Reduce<U256>>::reduce_bytes(&point.x());
-        let s = k_inv? * (<Scalar as Reduce<U256>>::reduce_bytes(&z) + r * d.as_ref());
-        EcdsaSignature::from_scalars(r, s).ok()
-    });
-    // r or s zero (probability ~2^-256): p256's own signer.
+    let k = crate::ecc::nonce::generate_k(&d.to_repr().into(), &ORDER, digest);
+    let k: Option<Scalar> = Scalar::from_repr(k.into()).into();
+    let e = <Scalar as Reduce<U256>>::reduce_bytes(&z);
+    let signed = k
+        .and_then(|k| ecdsa::sign(d, &k, &e, &inversion_blind(d, digest)))
+        .and_then(|(r, s)| EcdsaSignature::from_scalars(r, s).ok());
+    // r or s zero, or the table's doubling case (probability ~2^-250):
+    // p256's own signer, to the same signature.
     let signature = signed.unwrap_or_else(|| {
         key.sign_prehash(digest)
             .expect("a 32-octet prehash always signs")
@@ -278,6 +279,21 @@ pub fn sign_digest(key: &SigningKey, digest: &[u8; 32]) -> EcdsaP256Signature {
     EcdsaP256Signature {
         r_sig: EccP256CurvePoint::XOnly(FixedOctetString::new(r.into())),
         s_sig: FixedOctetString::new(s.into()),
+    }
+}
+
+/// The secret factor that blinds the nonce's inversion: SHA-256 of a label,
+/// the key and the digest, modulo n (never zero). It changes no output.
+fn inversion_blind(d: &Scalar, digest: &[u8; 32]) -> Scalar {
+    let mut h = Sha256::new();
+    h.update(b"v2x-security ECDSA nonce inversion blind");
+    h.update(d.to_repr());
+    h.update(digest);
+    let b = <Scalar as Reduce<U256>>::reduce_bytes(&h.finalize());
+    if bool::from(b.is_zero()) {
+        Scalar::ONE
+    } else {
+        b
     }
 }
 
@@ -292,7 +308,9 @@ pub fn verify_digest(
     digest: &[u8; 32],
     signature: &EcdsaP256Signature,
 ) -> bool {
-    signature_point(key, digest, signature).is_some()
+    Affine::from_p256(key.as_affine())
+        .and_then(|q| check_signature(ecdsa::Key::Point(&q), digest, signature))
+        .is_some()
 }
 
 /// [`verify_digest`], giving the point R of a signature that verifies.
@@ -301,8 +319,10 @@ pub fn signature_point(
     digest: &[u8; 32],
     signature: &EcdsaP256Signature,
 ) -> Option<AffinePoint> {
-    let q = ProjectivePoint::from(*key.as_affine());
-    verify_digest_with(|k| q * k, digest, signature)
+    let q = Affine::from_p256(key.as_affine())?;
+    check_signature(ecdsa::Key::Point(&q), digest, signature)?
+        .to_affine_vartime()
+        .map(Affine::to_p256)
 }
 
 /// [`verify_digest`] with the key's [`KeyTable`] (a cached signer).
@@ -311,7 +331,7 @@ pub fn verify_digest_table(
     digest: &[u8; 32],
     signature: &EcdsaP256Signature,
 ) -> bool {
-    signature_point_table(table, digest, signature).is_some()
+    check_signature(ecdsa::Key::Table(table.comb()), digest, signature).is_some()
 }
 
 /// [`signature_point`] with the key's [`KeyTable`].
@@ -320,16 +340,19 @@ pub fn signature_point_table(
     digest: &[u8; 32],
     signature: &EcdsaP256Signature,
 ) -> Option<AffinePoint> {
-    verify_digest_with(|k| table.mul(k), digest, signature)
+    check_signature(ecdsa::Key::Table(table.comb()), digest, signature)?
+        .to_affine_vartime()
+        .map(Affine::to_p256)
 }
 
-/// ECDSA verification, `mul_key(k)` computing `k * Q`; `u1 * G` from the
-/// generator's table. The point R when the signature verifies.
-fn verify_digest_with(
-    mul_key: impl FnOnce(&Scalar) -> ProjectivePoint,
+/// ECDSA verification: the point R (Jacobian, not the identity) when the
+/// signature verifies. An x-only r is compared without an inversion; R is
+/// made affine only for an rSig that names the whole point.
+fn check_signature(
+    key: ecdsa::Key<'_>,
     digest: &[u8; 32],
     signature: &EcdsaP256Signature,
-) -> Option<AffinePoint> {
+) -> Option<Jacobian> {
     let x: &[u8; 32] = match &signature.r_sig {
         EccP256CurvePoint::XOnly(x)
         | EccP256CurvePoint::CompressedY0(x)
@@ -340,21 +363,26 @@ fn verify_digest_with(
     // x-only: r is the signature's r and must lie in [1, n-1] (SEC 1
     // 4.1.4), or r + n would verify as r. With R given, x is a coordinate
     // and is compared whole by `r_names`.
-    let r = match &signature.r_sig {
-        EccP256CurvePoint::XOnly(_) => canonical_scalar(x)?,
-        _ => <Scalar as Reduce<U256>>::reduce_bytes(&FieldBytes::from(*x)),
+    let x_only = matches!(signature.r_sig, EccP256CurvePoint::XOnly(_));
+    let r = if x_only {
+        canonical_scalar(x)?
+    } else {
+        <Scalar as Reduce<U256>>::reduce_bytes(&FieldBytes::from(*x))
     };
     let s: Scalar = Option::from(Scalar::from_repr(FieldBytes::from(*signature.s_sig)))?;
     if bool::from(r.is_zero()) || bool::from(s.is_zero()) {
         return None;
     }
-    let s_inv: Scalar = Option::from(s.invert()).expect("s is not zero");
     let e = <Scalar as Reduce<U256>>::reduce_bytes(&FieldBytes::from(*digest));
-    let point = (KeyTable::generator().mul(&(e * s_inv)) + mul_key(&(r * s_inv))).to_affine();
-    if bool::from(point.is_identity()) {
-        return None;
-    }
-    r_names(&signature.r_sig, &point).then_some(point)
+    let point = ecdsa::verify_point(key, &e, &r, &s)?;
+    let named = if x_only {
+        ecdsa::x_matches(&point, &r)
+    } else {
+        point
+            .to_affine_vartime()
+            .is_some_and(|a| r_names(&signature.r_sig, &a.to_p256()))
+    };
+    named.then_some(point)
 }
 
 /// Whether the rSig `r_sig` names the point `point` (not the identity): an
@@ -612,5 +640,113 @@ mod tests {
         let mut below = ORDER;
         below[31] -= 1;
         assert!(canonical_scalar(&below).is_some(), "n - 1 is a scalar");
+    }
+
+    #[test]
+    fn signatures_stay_p256s_for_many_keys_and_digests() {
+        for seed in 0..200u16 {
+            let key = SigningKey::from_bytes(&sha256(&seed.to_be_bytes()).into()).unwrap();
+            let digest = sha256(&[seed.to_le_bytes()[0], seed.to_le_bytes()[1], 2]);
+            let expected: EcdsaSignature = key.sign_prehash(&digest).unwrap();
+            let ours = sign_digest(&key, &digest);
+            let EccP256CurvePoint::XOnly(r) = &ours.r_sig else {
+                panic!("x-only r")
+            };
+            let (er, es) = expected.split_bytes();
+            assert_eq!(r[..], er[..], "seed {seed}");
+            assert_eq!(ours.s_sig[..], es[..], "seed {seed}");
+        }
+    }
+
+    #[test]
+    fn verification_refuses_what_it_must_with_and_without_a_table() {
+        use p256::elliptic_curve::point::AffineCoordinates;
+        use rasn_its::ieee1609dot2::base_types::EccP256CurvePointUncompressedP256;
+        let key = SigningKey::from_bytes(&sha256(&[42]).into()).unwrap();
+        let vk = key.verifying_key();
+        let table = KeyTable::new(&(*vk.as_affine()).into());
+        let digest = sha256(b"refusals");
+        let good = sign_digest(&key, &digest);
+        let checks = |sig: &EcdsaP256Signature, digest: &[u8; 32]| {
+            let plain = verify_digest(vk, digest, sig);
+            assert_eq!(plain, verify_digest_table(&table, digest, sig));
+            assert_eq!(plain, signature_point(vk, digest, sig).is_some());
+            assert_eq!(plain, signature_point_table(&table, digest, sig).is_some());
+            plain
+        };
+        assert!(checks(&good, &digest));
+        assert!(!checks(&good, &sha256(b"another digest")));
+        let EccP256CurvePoint::XOnly(r) = &good.r_sig else {
+            panic!("x-only r")
+        };
+        let with = |r_sig: EccP256CurvePoint, s: [u8; 32]| EcdsaP256Signature {
+            r_sig,
+            s_sig: FixedOctetString::new(s),
+        };
+        let x_only = |x: [u8; 32]| EccP256CurvePoint::XOnly(FixedOctetString::new(x));
+        let mut n_plus_1 = ORDER;
+        n_plus_1[31] += 1;
+        // s out of range: 0, n, n + 1, all ones; r zero.
+        for s in [[0u8; 32], ORDER, n_plus_1, [0xFF; 32]] {
+            assert!(!checks(&with(x_only(**r), s), &digest));
+        }
+        assert!(!checks(&with(x_only([0; 32]), *good.s_sig), &digest));
+        // r + n when x(R) >= n: with the key Q = R (a point whose x lies in
+        // n..p), the digest 0 and s = r = x - n, u1 = 0 and u2 = 1, so
+        // R' = Q: (x - n, x - n) verifies, and the forgery r = x must not.
+        let (q, x) = (0u8..64)
+            .find_map(|delta| {
+                let mut x = ORDER;
+                x[31] += 1 + delta;
+                let mut sec1 = vec![0x02];
+                sec1.extend_from_slice(&x);
+                VerifyingKey::from_sec1_bytes(&sec1).ok().map(|q| (q, x))
+            })
+            .expect("a point with n < x < p");
+        let q_table = KeyTable::new(&(*q.as_affine()).into());
+        let mut r_small = [0u8; 32];
+        r_small[31] = x[31] - ORDER[31];
+        let zero = [0u8; 32];
+        let honest = with(x_only(r_small), r_small);
+        assert!(verify_digest(&q, &zero, &honest));
+        assert!(verify_digest_table(&q_table, &zero, &honest));
+        let forged = with(x_only(x), r_small);
+        assert!(!verify_digest(&q, &zero, &forged));
+        assert!(!verify_digest_table(&q_table, &zero, &forged));
+        // The whole point R: the right compressed y verifies, the other
+        // one does not; an uncompressed R with a wrong y does not.
+        let point = signature_point(vk, &digest, &good).unwrap();
+        let x: [u8; 32] = point.x().into();
+        let (right, wrong) = if bool::from(point.y_is_odd()) {
+            (
+                EccP256CurvePoint::CompressedY1(FixedOctetString::new(x)),
+                EccP256CurvePoint::CompressedY0(FixedOctetString::new(x)),
+            )
+        } else {
+            (
+                EccP256CurvePoint::CompressedY0(FixedOctetString::new(x)),
+                EccP256CurvePoint::CompressedY1(FixedOctetString::new(x)),
+            )
+        };
+        assert!(checks(&with(right, *good.s_sig), &digest));
+        assert!(!checks(&with(wrong, *good.s_sig), &digest));
+        let encoded = point.to_encoded_point(false);
+        let y: [u8; 32] = encoded.y().unwrap()[..].try_into().unwrap();
+        let uncompressed = |y: [u8; 32]| {
+            EccP256CurvePoint::Uncompressed(EccP256CurvePointUncompressedP256 {
+                x: FixedOctetString::new(x),
+                y: FixedOctetString::new(y),
+            })
+        };
+        assert!(checks(&with(uncompressed(y), *good.s_sig), &digest));
+        let mut y_flipped = y;
+        y_flipped[31] ^= 1;
+        assert!(!checks(
+            &with(uncompressed(y_flipped), *good.s_sig),
+            &digest
+        ));
+        // The signature of another key.
+        let other = SigningKey::from_bytes(&sha256(&[43]).into()).unwrap();
+        assert!(!checks(&sign_digest(&other, &digest), &digest));
     }
 }
