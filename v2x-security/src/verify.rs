@@ -86,8 +86,10 @@ impl Default for VerifierConfig {
     /// The project's defaults (not from a standard): 16 MiB of learned
     /// certificates (thousands of signers), 128 MiB of key tables,
     /// generationTime from 2 s before to 0.5 s after `now` (a few BSM
-    /// intervals; J2945/1 leaves the window to the application), 4096
-    /// SPDUs of replay memory (2 s of traffic from 200 senders at 10 Hz).
+    /// intervals; J2945/1 leaves the window to the application), 65,536
+    /// SPDUs of replay memory (2 s of traffic from 3,000 senders at 10 Hz,
+    /// about 5 MiB at most: entries leave as they age out of the window,
+    /// so a quiet road holds few; 4,096 overflowed at 1,000 cars).
     fn default() -> Self {
         VerifierConfig {
             max_certificates: usize::MAX,
@@ -95,7 +97,7 @@ impl Default for VerifierConfig {
             table_bytes: 128 << 20,
             max_age_us: 2_000_000,
             max_ahead_us: 500_000,
-            replay_capacity: 4096,
+            replay_capacity: 65_536,
         }
     }
 }
