@@ -267,21 +267,23 @@ impl Keys {
     pub fn node(&self, role: Role, index: u32, verifies: bool) -> NodeSecurity {
         match self.mode {
             SecurityMode::Unsecured => NodeSecurity::unsecured(),
-            SecurityMode::Signed => NodeSecurity {
-                p2pcd: (verifies && self.p2pcd)
-                    .then(|| P2pcd::new(self.credential(role, index).id())),
-                credential: Some(self.credential(role, index)),
-                trust: verifies.then(|| self.trust.clone()),
-                // RSUs and the UAV do nothing else: all of a CPU.
-                receiver: verifies.then_some(match role {
-                    Role::Rsu | Role::Uav => ReceiverConfig {
-                        share: 1.0,
-                        ..self.receiver
-                    },
-                    _ => self.receiver,
-                }),
-                verify_on_demand: false,
-            },
+            SecurityMode::Signed => {
+                let credential = self.credential(role, index);
+                NodeSecurity {
+                    p2pcd: (verifies && self.p2pcd).then(|| P2pcd::new(credential.id())),
+                    credential: Some(credential),
+                    trust: verifies.then(|| self.trust.clone()),
+                    // RSUs and the UAV do nothing else: all of a CPU.
+                    receiver: verifies.then_some(match role {
+                        Role::Rsu | Role::Uav => ReceiverConfig {
+                            share: 1.0,
+                            ..self.receiver
+                        },
+                        _ => self.receiver,
+                    }),
+                    verify_on_demand: false,
+                }
+            }
         }
     }
 
